@@ -40,8 +40,8 @@ from rich.table import Table  # noqa: E402
 
 import softservo  # noqa: E402
 from softservo.control import Circle, ServoLoop, make_controller  # noqa: E402
+from softservo.experiments.mismatch import open_loop_commands  # noqa: E402
 from softservo.plant import Sensor, make_simulated_robot  # noqa: E402
-from softservo.plant.mismatch import open_loop_commands  # noqa: E402
 
 console = Console(width=120)
 

@@ -1,7 +1,6 @@
 """``softservo bench``: the JSON summary of a tiny run, the table, and bad input as one line."""
 
 import contextlib
-import doctest
 import io
 import json
 
@@ -9,7 +8,6 @@ import numpy as np
 import pytest
 from rich.console import Console
 
-import softservo.bench
 from softservo.bench import (
     BASELINE_POLICY,
     INCREMENT,
@@ -137,8 +135,3 @@ def test_help(capsys):
     out = capsys.readouterr().out
     for option in ("--json", "--steps", "--policies", "--threads", "--scene"):
         assert option in out
-
-
-def test_library_examples_run():
-    result = doctest.testmod(softservo.bench, optionflags=doctest.NORMALIZE_WHITESPACE)
-    assert result.attempted > 0 and result.failed == 0

@@ -2,7 +2,8 @@
 
 A controller sends absolute cable displacements and reads the time, the measured effector
 position and whether that measurement is valid (markers seen). Nothing else: ground truth of
-a simulated robot is read through the simulated robot's own accessor, for metrics only.
+a simulated robot is read through `SimulatedPlant`, for metrics and analysis only
+(docs/contracts.md, "Robot interface").
 """
 
 from __future__ import annotations
@@ -58,4 +59,36 @@ class RobotInterface(Protocol):
 
     def read(self) -> Measurement:
         """The latest effector measurement."""
+        ...
+
+
+class GroundTruth(Protocol):
+    """What a simulated robot knows of itself that a real one cannot tell (metrics only)."""
+
+    @property
+    def effector(self) -> np.ndarray:
+        """True effector position, shape (n_effector_dofs,), in m."""
+        ...
+
+    @property
+    def cable_tension(self) -> np.ndarray | None:
+        """True cable tensions (N), or None when the robot does not know them."""
+        ...
+
+
+@runtime_checkable
+class SimulatedPlant(RobotInterface, Protocol):
+    """A simulated robot: the robot interface plus its ground truth, for metrics and analysis.
+
+    Controllers never see these two methods; the runner's metrics and the stability analysis
+    (Theorem 1's γ needs the robot's own J) do. `softservo.plant.SimulatedRobot` and
+    `softservo.control.AnalyticPlant` implement it.
+    """
+
+    def truth(self) -> GroundTruth:
+        """Ground truth after the last period."""
+        ...
+
+    def true_jacobian(self) -> np.ndarray:
+        """The robot's own J now, shape (n_effector_dofs, n_actuators), m/m."""
         ...

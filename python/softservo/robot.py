@@ -1,4 +1,4 @@
-"""The FEM robot: DESIGN.md's Python contract over the C++ model and workspace."""
+"""The FEM robot: the model-robot contract (docs/contracts.md) over the C++ model."""
 
 from __future__ import annotations
 

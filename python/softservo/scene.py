@@ -1,4 +1,4 @@
-"""Scene files: the TOML description of a robot (DESIGN.md, "Scenes").
+"""Scene files: the TOML description of a robot (format: docs/scenes.md).
 
 Every coordinate, point, box corner and displacement in a file is in its ``length_unit``
 (default ``"m"``); every other quantity is SI. `read_scene` converts everything to SI in the
@@ -251,7 +251,7 @@ def read_scene(path: str | Path, name: str | None = None) -> Scene:
     Parameters
     ----------
     path : str or pathlib.Path
-        A TOML scene file (DESIGN.md format).
+        A TOML scene file (docs/scenes.md).
     name : str, optional
         Name to give the scene (default: the file stem).
 

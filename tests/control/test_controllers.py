@@ -32,7 +32,7 @@ def run(controller, plant, steps, trajectory=CIRCLE):
     records, errors = [], []
     for rec in loop.steps(steps):
         records.append(rec)
-        errors.append(np.linalg.norm(plant.truth() - rec.desired_next))
+        errors.append(np.linalg.norm(plant.truth().effector - rec.desired_next))
     return records, np.array(errors)
 
 
@@ -67,7 +67,7 @@ def test_open_loop_error_is_exactly_the_model_mismatch():
     model_error = np.linalg.norm(model.effector_position() - last.desired_next)
     assert model_error < 2e-5
     # ...so the robot's error is the difference of the two maps at that input.
-    mismatch = np.linalg.norm(plant.truth() - model.effector_position())
+    mismatch = np.linalg.norm(plant.truth().effector - model.effector_position())
     assert errors[-1] == pytest.approx(mismatch, abs=model_error)
     assert errors[-1] > 1e-3  # 1.3 mm: the mismatch is real
 
@@ -139,10 +139,10 @@ def test_switch_jump_shrinks_with_p():
     def largest_jump(p):
         plant = mismatched_plant(loss=LOSS)
         loop = ServoLoop(plant, SwitchedController(AnalyticRobot(), ControllerConfig(p=p)), CIRCLE)
-        ys = [plant.truth()]
+        ys = [plant.truth().effector]
         for _ in range(230):
             loop.step()
-            ys.append(plant.truth())
+            ys.append(plant.truth().effector)
         steps = np.linalg.norm(np.diff(ys, axis=0), axis=1)
         return steps[[100, 101, 120, 121, 180, 181, 220, 221]].max()
 
@@ -200,7 +200,7 @@ def test_constrained_allocation_keeps_robot_cables_taut_in_the_loop():
         lam, err = [], []
         for rec in loop.steps(400):
             lam.append(plant.robot.cable_tension())
-            err.append(np.linalg.norm(plant.truth() - rec.desired_next))
+            err.append(np.linalg.norm(plant.truth().effector - rec.desired_next))
         tensions[name] = np.min(lam[100:])
         assert np.mean(err[100:]) < 1.5e-4
     assert tensions["pinv"] < -0.02

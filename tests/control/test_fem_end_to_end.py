@@ -56,7 +56,7 @@ def run(kind, scene, tmp_path, steps=30, loss=None, allocator=None, **config):
     ctrl = make_controller(kind, model, ControllerConfig(**config), allocator)
     loop = ServoLoop(plant, ctrl, Line(rest, target, steps=10))
     records = loop.run(steps)
-    return records, np.linalg.norm(plant.truth() - target)
+    return records, np.linalg.norm(plant.truth().effector - target)
 
 
 def test_closed_loop_corrects_what_open_loop_cannot(scene, tmp_path):

@@ -11,10 +11,10 @@ from softservo.control import (
     loop_system,
     max_stable_gain,
     mismatch_gamma,
-    plot_stable_region,
     spectral_radius,
     theorem1_bound,
 )
+from softservo.plots import plot_stable_region
 
 B = np.array([[1.0, 0.0, -1.0, 0.0], [0.0, 1.0, 0.0, -1.0], [-0.5, -0.5, -0.5, -0.5]])
 

@@ -14,7 +14,7 @@ def records(n):
     plant = AnalyticPlant(AnalyticRobot(rotation_deg=10.0))
     loop = ServoLoop(plant, ClosedLoopController(AnalyticRobot()), Circle(0.005, 50, [0, 0, 0.095]))
     for _ in range(n):
-        truth = plant.truth()
+        truth = plant.truth().effector
         yield loop.step(), truth
 
 
@@ -51,7 +51,7 @@ def test_lost_measurement_is_null_in_the_log(tmp_path):
     loop = ServoLoop(plant, ClosedLoopController(AnalyticRobot()), Circle(0.005, 50, [0, 0, 0.1]))
     with StepLog(tmp_path, {}) as log:
         for _ in range(3):
-            truth = plant.truth()
+            truth = plant.truth().effector
             log.write(loop.step(), truth)
     line = json.loads((tmp_path / STEPS_FILE).read_text().splitlines()[1])
     assert line["valid"] is False and line["measured"] == [None, None, None]

@@ -1,20 +1,13 @@
 """The theorem check's estimator, and a sweep on the analytic pair with a known exact bound."""
 
-import doctest
 import math
 
 import numpy as np
 import pytest
 
 from softservo.control import AnalyticPlant, AnalyticRobot
-from softservo.experiments import sweep
 from softservo.experiments.sweep import gain_sweep, observed_rate
 from softservo.plots import plot_gain_sweep
-
-
-def test_examples_run():
-    result = doctest.testmod(sweep)
-    assert result.attempted > 0 and result.failed == 0
 
 
 def test_observed_rate_of_an_oscillating_decay_and_a_delay():

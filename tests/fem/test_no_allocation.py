@@ -1,5 +1,5 @@
-"""The per-step path of the FEM core allocates no heap memory (STYLE.md: no allocation on
-the per-step path): counted with a malloc shim preloaded into a child interpreter."""
+"""The per-step path of the FEM core allocates no heap memory (docs/development.md,
+"Conventions"): counted with a malloc shim preloaded into a child interpreter."""
 
 from __future__ import annotations
 

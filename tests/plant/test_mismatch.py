@@ -10,8 +10,13 @@ from rich.console import Console
 
 import softservo
 from softservo.control import Line, mismatch_gamma
+from softservo.experiments.mismatch import (
+    jacobian_pairs,
+    mismatch_report,
+    open_loop_commands,
+    rest_pair,
+)
 from softservo.plant import make_simulated_robot, no_mismatch_overrides
-from softservo.plant.mismatch import mismatch_report, open_loop_commands
 
 from .conftest import COARSE
 
@@ -68,3 +73,21 @@ def test_bad_commands(diamond):
         mismatch_report(softservo.Robot(diamond), robot, np.zeros((3, 2)))
     with pytest.raises(ValueError, match="gamma_every"):
         mismatch_report(softservo.Robot(diamond), robot, np.zeros((3, 4)), gamma_every=-1)
+
+
+def test_rest_pair_is_model_and_plant_at_rest(diamond):
+    model = softservo.Robot(diamond)
+    pair = rest_pair(model, make_simulated_robot(diamond, overrides=COARSE))
+    model.reset()
+    at_rest = make_simulated_robot(diamond, overrides=COARSE)
+    assert pair.label == "rest" and not pair.command.any()
+    np.testing.assert_allclose(pair.model_jacobian, model.jacobian(fresh=True), rtol=1e-9)
+    np.testing.assert_allclose(pair.jacobian, at_rest.true_jacobian(), rtol=1e-6, atol=1e-9)
+    assert pair.gamma == pytest.approx(mismatch_gamma(pair.jacobian, pair.model_jacobian))
+    assert 1e-4 < pair.open_loop_error < 3e-3  # the coarse plant's offset at rest (m)
+
+
+def test_pairs_at_trajectory_steps_need_a_trajectory(diamond):
+    robot = make_simulated_robot(diamond, overrides=COARSE)
+    with pytest.raises(ValueError, match="needs a trajectory"):
+        jacobian_pairs(softservo.Robot(diamond), robot, None, [3])

@@ -11,14 +11,23 @@ rank and the rank of the worst camera.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 if TYPE_CHECKING:
     from .bundle import WandObservations
     from .rig import Rig
-    from .wand import Wand
+
+
+class WandLength(Protocol):
+    """What grading needs of a wand (`camera_tracking.wand.Wand`): its end-to-end length."""
+
+    @property
+    def length(self) -> float:
+        """Distance between the end markers (m)."""
+        ...
+
 
 RANKS = ("Exceptional", "Excellent", "Great", "Good", "Fair", "Poor")
 # Upper bounds of each rank but the last.
@@ -92,7 +101,7 @@ def grade_calibration(
     rig: Rig,
     obs: WandObservations,
     residuals: np.ndarray,
-    wand: Wand,
+    wand: WandLength,
     lengths: np.ndarray,
     centers: np.ndarray,
 ) -> CalibrationGrade:

@@ -19,11 +19,12 @@ from rich.table import Table
 import softservo
 from softservo.cli.common import CliError, positive_float, positive_int, print_json
 from softservo.cli.run import non_negative_int
-from softservo.control import analyse, analyse_worst, plot_stable_region
+from softservo.control import analyse, analyse_worst
 from softservo.experiments import TrajectorySpec, default_circle, plant_factory
 from softservo.experiments.log import check_writable
 from softservo.experiments.mismatch import jacobian_pairs
 from softservo.experiments.plant_factory import PlantUnavailableError
+from softservo.plots import plot_stable_region
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -9,7 +9,8 @@ The public names, by file:
 - `predictor`: the model robot driven by controller 2, giving Ĵ(x̂).
 - `controllers`: open-loop, closed-loop and switched controllers; `config` their settings.
 - `loop`: `ServoLoop`, which talks to a robot only through `RobotInterface`.
-- `stability`, `stability_plot`: Theorem 1, the exact loop with latency (python-control).
+- `stability`: Theorem 1, the exact loop with latency (python-control); its figure is
+  `softservo.plots.plot_stable_region`.
 - `analytic`: a small analytic robot and plant for tests and examples.
 """
 
@@ -59,7 +60,6 @@ from softservo.control.stability import (
     spectral_radius,
     theorem1_bound,
 )
-from softservo.control.stability_plot import plot_stable_region
 from softservo.control.trajectories import (
     Circle,
     FigureEight,
@@ -115,7 +115,6 @@ __all__ = [
     "max_stable_gain",
     "mismatch_gamma",
     "plane_basis",
-    "plot_stable_region",
     "pseudo_inverse",
     "recommended_gain",
     "spectral_radius",

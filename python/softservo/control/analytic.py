@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -25,7 +26,7 @@ from softservo.interface import Measurement
 
 
 class AnalyticRobot:
-    """The analytic robot; follows DESIGN.md's Robot contract.
+    """The analytic robot; follows the model-robot contract (docs/contracts.md, "Model robot").
 
     Parameters
     ----------
@@ -103,8 +104,24 @@ class AnalyticRobot:
         return np.linalg.solve(self.waa, self._delta)
 
 
+@dataclass(frozen=True)
+class AnalyticTruth:
+    """`AnalyticPlant`'s ground truth (a `softservo.interface.GroundTruth`).
+
+    Attributes
+    ----------
+    effector : numpy.ndarray
+        True effector (m).
+    cable_tension : numpy.ndarray
+        λ = Waa⁻¹ δ (N); negative where a cable would push.
+    """
+
+    effector: np.ndarray
+    cable_tension: np.ndarray
+
+
 class AnalyticPlant:
-    """A robot behind `softservo.interface.RobotInterface`, with a simple sensor.
+    """A robot behind `softservo.interface.SimulatedPlant`, with a simple sensor.
 
     Parameters
     ----------
@@ -144,7 +161,7 @@ class AnalyticPlant:
         self.robot.reset()
         self.steps = 0
         self._history: deque[np.ndarray] = deque(maxlen=self.latency + 1)
-        self._history.append(self.truth())
+        self._history.append(self.truth().effector)
 
     @property
     def n_actuators(self) -> int:
@@ -167,7 +184,7 @@ class AnalyticPlant:
             _checks.vector("cable_displacement", cable_displacement, self.n_actuators)
         )
         self.steps += 1
-        self._history.append(self.truth())
+        self._history.append(self.truth().effector)
 
     def read(self) -> Measurement:
         """Return the (delayed, noisy, possibly lost) effector measurement."""
@@ -179,9 +196,12 @@ class AnalyticPlant:
         noisy = seen + self.noise * self._rng.standard_normal(seen.shape)
         return Measurement(k * self._dt, noisy, True)
 
-    def truth(self) -> np.ndarray:
-        """Ground-truth effector (m), for metrics only."""
-        return np.array(self.robot.effector_position(), dtype=np.float64)
+    def truth(self) -> AnalyticTruth:
+        """Ground truth (effector, m; tensions, N), for metrics only."""
+        return AnalyticTruth(
+            np.array(self.robot.effector_position(), dtype=np.float64),
+            np.array(self.robot.cable_tension(), dtype=np.float64),
+        )
 
     def true_jacobian(self) -> np.ndarray:
         """Ground-truth J of the wrapped robot now (m/m), for the stability analysis only."""

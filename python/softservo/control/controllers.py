@@ -46,7 +46,7 @@ class Controller(ABC):
     Parameters
     ----------
     model : ModelRobot
-        The model robot (DESIGN.md's Robot contract); the controller resets it and owns it.
+        The model robot (docs/contracts.md, "Model robot"); the controller resets it and owns it.
     config : ControllerConfig, optional
         Gains and options; the paper's law by default.
     allocator : Allocator, optional

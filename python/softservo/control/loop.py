@@ -42,7 +42,7 @@ class ServoLoop:
     >>> loop = ServoLoop(plant, ClosedLoopController(AnalyticRobot()),
     ...                  Circle(0.005, 100, centre=[0.0, 0.0, 0.095]))
     >>> records = loop.run(200)
-    >>> error = np.linalg.norm(plant.truth() - records[-1].desired_next)
+    >>> error = np.linalg.norm(plant.truth().effector - records[-1].desired_next)
     >>> bool(error < 2e-4)
     True
     """

@@ -6,7 +6,7 @@ effector y; its configuration is then a good guess of the robot's, and its Jacob
 Ĵ(x̂) = Wea Waa⁻¹ (eq. (7)) is the one controller 1 uses. While the markers are lost the
 same model runs open loop towards the desired trajectory (section V).
 
-`SimulationPredictor` owns the model object (DESIGN.md's Robot contract) and its input
+`SimulationPredictor` owns the model object (docs/contracts.md, "Model robot") and its input
 δ^s; it caches what a step needs at the current configuration (ŷ, Ĵ, λ, Waa) and times
 the model's work.
 """
@@ -26,7 +26,7 @@ from softservo.control.laws import tracking_request
 
 
 class ModelRobot(Protocol):
-    """The part of DESIGN.md's Robot contract the predictor uses."""
+    """The part of the model-robot contract the predictor uses (docs/contracts.md)."""
 
     @property
     def n_actuators(self) -> int:

@@ -1,9 +1,10 @@
 """Where the runner gets its simulated robot, and how it reads the robot's ground truth.
 
 The simulated robot comes from `softservo.plant` (the higher-fidelity FEM plant with its
-actuator and sensor imperfections). The runner only needs two things of it: DESIGN.md's
-robot interface (``read``, ``send``, sizes, ``dt``) for the controller, and a ground-truth
-accessor for the metrics, reached here through `truth_of` alone.
+actuator and sensor imperfections). The runner only needs two things of it: the robot
+interface (``read``, ``send``, sizes, ``dt``) for the controller, and the ground truth for
+the metrics: both together are `softservo.interface.SimulatedPlant` (docs/contracts.md,
+"Robot interface").
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from softservo.interface import RobotInterface
+from softservo.interface import SimulatedPlant
 from softservo.scene import Scene
 
 
@@ -26,7 +27,7 @@ def build_plant(
     loss: tuple[tuple[int, int], ...] = (),
     seed: int = 0,
     overrides: dict[str, Any] | None = None,
-) -> RobotInterface:
+) -> SimulatedPlant:
     """The default simulated robot of `scene` (`softservo.plant.make_simulated_robot`).
 
     Parameters
@@ -65,38 +66,31 @@ def sensor_overrides(latency: int | None = None, noise_mm: float | None = None) 
     return {"sensor": table} if table else {}
 
 
-def _truth(robot: object) -> Any:
-    accessor = getattr(robot, "truth", None)
-    if not callable(accessor):
-        raise ValueError(
-            f"{type(robot).__name__} has no truth() accessor: metrics need the ground truth "
-            "of a simulated robot"
-        )
-    return accessor()
+def simulated(robot: object) -> SimulatedPlant:
+    """``robot`` as a `SimulatedPlant`; a clear error when it has no ground truth.
 
-
-def truth_of(robot: object) -> np.ndarray:
-    """The robot's true effector position (m), for metrics only.
-
-    ``robot.truth()`` returns the position array, or an object with an ``effector`` array
-    (`softservo.plant.Truth`).
+    The runner's metrics and the stability analysis need ``truth()`` and
+    ``true_jacobian()`` (docs/contracts.md, "Robot interface"); a hardware robot has neither.
     """
-    value = _truth(robot)
-    return np.array(getattr(value, "effector", value), dtype=np.float64).reshape(-1)
+    if not isinstance(robot, SimulatedPlant):
+        raise ValueError(
+            f"{type(robot).__name__} has no truth() and true_jacobian(): metrics and the "
+            "stability analysis need the ground truth of a simulated robot"
+        )
+    return robot
 
 
-def true_tension(robot: object) -> np.ndarray | None:
-    """The robot's true cable tensions (N) if its truth has ``cable_tension``, else None."""
-    tension = getattr(_truth(robot), "cable_tension", None)
+def truth_of(robot: SimulatedPlant) -> np.ndarray:
+    """The robot's true effector position (m), for metrics only."""
+    return np.array(robot.truth().effector, dtype=np.float64).reshape(-1)
+
+
+def true_tension(robot: SimulatedPlant) -> np.ndarray | None:
+    """The robot's true cable tensions (N), or None when it does not know them."""
+    tension = robot.truth().cable_tension
     return None if tension is None else np.array(tension, dtype=np.float64).reshape(-1)
 
 
-def true_jacobian(robot: object) -> np.ndarray:
-    """The simulated robot's true Jacobian J now, from ``robot.true_jacobian()`` (Theorem 1's γ)."""
-    getter = getattr(robot, "true_jacobian", None)
-    if not callable(getter):
-        raise ValueError(
-            f"{type(robot).__name__} does not expose its true Jacobian: the stability analysis "
-            "needs a simulated robot"
-        )
-    return np.array(getter(), dtype=np.float64)
+def true_jacobian(robot: SimulatedPlant) -> np.ndarray:
+    """The simulated robot's true Jacobian J now (Theorem 1's γ)."""
+    return np.array(robot.true_jacobian(), dtype=np.float64)

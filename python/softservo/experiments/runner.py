@@ -137,7 +137,7 @@ def run_experiment(
         plant = plant_factory.build_plant(
             scene_obj, spec.sensor, spec.loss, spec.seed, spec.plant_overrides
         )
-    plant_factory.truth_of(plant)  # fail now, not at step 0, when there is no ground truth
+    plant = plant_factory.simulated(plant)  # fail now, not at step 0, without ground truth
     controller = make_controller(
         spec.controller, model, spec.config, make_allocator(spec.allocation, model)
     )

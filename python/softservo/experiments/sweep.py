@@ -17,8 +17,9 @@ compared with the frozen-Jacobian prediction (`softservo.control.stability`):
   to a quarter (`run_length`, at most ``max_steps``): the prediction sets how long to watch,
   the verdict is the observation's. Within about 1 % of the bound a run still cannot tell.
 
-The predicted spectral radius uses J of the robot and Ĵ of the model at rest, and
-Theorem 1's bound 2/(1+γ) is drawn beside both.
+The predicted spectral radius uses J of the robot and Ĵ of the model at rest
+(`softservo.experiments.mismatch.rest_pair`), and Theorem 1's bound 2/(1+γ) is drawn beside
+both.
 """
 
 from __future__ import annotations
@@ -36,13 +37,13 @@ from softservo.control import (
     ServoLoop,
     loop_gain_matrix,
     max_stable_gain,
-    mismatch_gamma,
     spectral_radius,
     theorem1_bound,
 )
 from softservo.control.predictor import ModelRobot
-from softservo.experiments.plant_factory import true_jacobian, truth_of
-from softservo.interface import RobotInterface
+from softservo.experiments.mismatch import rest_pair
+from softservo.experiments.plant_factory import truth_of
+from softservo.interface import SimulatedPlant
 
 #: Steps of the sliding maximum that removes the error's oscillation before the fit.
 ENVELOPE_WINDOW = 10
@@ -202,7 +203,7 @@ def run_length(steps: int, rho: float, latency: int, max_steps: int = MAX_STEPS)
 
 def regulation_errors(
     model: ModelRobot,
-    plant: RobotInterface,
+    plant: SimulatedPlant,
     kp: float,
     target: np.ndarray,
     steps: int,
@@ -228,7 +229,7 @@ def regulation_errors(
 
 def gain_sweep(
     model: ModelRobot,
-    plant_for: Callable[[int], RobotInterface],
+    plant_for: Callable[[int], SimulatedPlant],
     latencies: Iterable[int] = (0, 1, 2),
     fractions: Iterable[float] = DEFAULT_FRACTIONS,
     steps: int = 60,
@@ -261,13 +262,10 @@ def gain_sweep(
     max_steps : int
         Longest run.
     """
-    model.reset()
+    rest = rest_pair(model, plant_for(0))
+    jacobian, model_jacobian, gamma = rest.jacobian, rest.model_jacobian, rest.gamma
     target = np.array(model.effector_position(), dtype=np.float64) + np.asarray(offset, float)
-    model_jacobian = np.array(model.jacobian(), dtype=np.float64)
-    rest_plant = plant_for(0)
-    jacobian = true_jacobian(rest_plant)
     m = loop_gain_matrix(jacobian, model_jacobian)
-    gamma = mismatch_gamma(jacobian, model_jacobian)
     exact = {}
     points = []
     for d in latencies:

@@ -1,8 +1,13 @@
-"""Figures of servo runs and of the stability sweep (PNG, matplotlib's Agg canvas, no pyplot).
+"""Every figure of softservo (PNG, matplotlib's Agg canvas, no pyplot).
 
 - `write_run_figures`: every figure of one run into its folder;
 - `runs`: the figures after the paper's Figs. 4-7;
-- `sweep`: the observed stable region of the theorem check beside 2/(1+γ).
+- `sweep`: the observed stable region of the theorem check beside 2/(1+γ);
+- `stability`: `plot_stable_region`, the exact stable region of (J, Ĵ) and Theorem 1;
+- `mismatch`: `plot_mismatch`, open-loop error and γ along a command sequence;
+- `data`: the protocols of what the figures draw (they import no experiment code).
+
+Only this package imports matplotlib (``import softservo.control`` does not).
 """
 
 from __future__ import annotations
@@ -10,15 +15,17 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from softservo.experiments.log import RunLog
+from softservo.plots.data import RunSeries
+from softservo.plots.mismatch import plot_mismatch
 from softservo.plots.runs import plot_errors, plot_inputs, plot_switched, plot_trajectories
+from softservo.plots.stability import plot_stable_region
 from softservo.plots.sweep import plot_gain_sweep
 
 RUN_FIGURES = ("trajectory_3d.png", "inputs.png", "errors.png", "switched.png")
 
 
 def write_run_figures(
-    log: RunLog, folder: str | Path, summary: dict[str, Any] | None = None
+    log: RunSeries, folder: str | Path, summary: dict[str, Any] | None = None
 ) -> list[Path]:
     """Write a run's figures into ``folder``; the switched figure only when markers were lost.
 
@@ -44,6 +51,8 @@ __all__ = [
     "plot_errors",
     "plot_gain_sweep",
     "plot_inputs",
+    "plot_mismatch",
+    "plot_stable_region",
     "plot_switched",
     "plot_trajectories",
     "write_run_figures",

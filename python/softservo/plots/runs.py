@@ -16,7 +16,6 @@ from typing import Any
 
 import numpy as np
 
-from softservo.experiments.log import RunLog
 from softservo.plots.common import (
     CABLE_COLOURS,
     COLOURS,
@@ -27,9 +26,10 @@ from softservo.plots.common import (
     shade_loss,
     title_of,
 )
+from softservo.plots.data import RunSeries
 
 
-def plot_trajectories(log: RunLog, path: Path) -> Path:
+def plot_trajectories(log: RunSeries, path: Path) -> Path:
     """Fig. 4: the effector paths (mm) in 3-D and from above."""
     fig = new_figure(12, 5.2)
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
@@ -68,7 +68,7 @@ def plot_trajectories(log: RunLog, path: Path) -> Path:
     return save(fig, path)
 
 
-def plot_inputs(log: RunLog, path: Path, cable_names: list[str] | None = None) -> Path:
+def plot_inputs(log: RunSeries, path: Path, cable_names: list[str] | None = None) -> Path:
     """Fig. 5: δ_a (robot, solid) and δ_a^s (model, dashed) per cable, and the tensions."""
     fig = new_figure(11, 6.4)
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
@@ -98,7 +98,7 @@ def plot_inputs(log: RunLog, path: Path, cable_names: list[str] | None = None) -
     return save(fig, path)
 
 
-def plot_switched(log: RunLog, path: Path) -> Path:
+def plot_switched(log: RunSeries, path: Path) -> Path:
     """Fig. 6: x, y, z of desired, robot and model over time, loss intervals shaded."""
     fig = new_figure(11, 7.5)
     axes = fig.subplots(3, 1, sharex=True)
@@ -136,7 +136,7 @@ def plot_switched(log: RunLog, path: Path) -> Path:
     return save(fig, path)
 
 
-def plot_errors(log: RunLog, path: Path, summary: dict[str, Any] | None = None) -> Path:
+def plot_errors(log: RunSeries, path: Path, summary: dict[str, Any] | None = None) -> Path:
     """Fig. 7: ‖robot − desired‖ and ‖model − robot‖ (mm) over time."""
     fig = new_figure(11, 4.6)
     ax = fig.subplots()

@@ -7,11 +7,11 @@ from pathlib import Path
 import numpy as np
 
 from softservo.control import loop_gain_matrix, spectral_radius
-from softservo.experiments.sweep import SweepResult
 from softservo.plots.common import CABLE_COLOURS, new_figure, save
+from softservo.plots.data import GainSweepResult
 
 
-def plot_gain_sweep(result: SweepResult, path: str | Path, title: str | None = None) -> Path:
+def plot_gain_sweep(result: GainSweepResult, path: str | Path, title: str | None = None) -> Path:
     """Save the theorem check as PNG.
 
     Left: each run over kp × latency, observed stable (o) or unstable (x), beside the exact

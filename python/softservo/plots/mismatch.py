@@ -3,23 +3,31 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.figure import Figure
 
-if TYPE_CHECKING:
-    from softservo.plant.mismatch import MismatchReport
+from softservo.plots.common import new_figure, save
+from softservo.plots.data import MismatchSeries
 
 
-def plot_mismatch(report: MismatchReport, path: str | Path, title: str | None = None) -> Path:
+def plot_mismatch(report: MismatchSeries, path: str | Path, title: str | None = None) -> Path:
     """Save a two-panel PNG: open-loop error (mm) and γ over the steps.
 
-    Drawn on a bare `matplotlib.figure.Figure` (Agg canvas, no pyplot state), so it works
-    without a screen. Returns the file written.
+    Parameters
+    ----------
+    report : MismatchSeries
+        E.g. `softservo.experiments.mismatch.MismatchReport`.
+    path : str or Path
+        Output PNG.
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    Path
+        The file written.
     """
-    path = Path(path)
-    fig = Figure(figsize=(9.0, 5.5), layout="constrained")
+    fig = new_figure(9.0, 5.5)
     ax_err, ax_gamma = fig.subplots(2, 1, sharex=True)
     steps = np.arange(len(report.commands))
     err = report.open_loop_error * 1e3
@@ -37,6 +45,4 @@ def plot_mismatch(report: MismatchReport, path: str | Path, title: str | None = 
     ax_gamma.legend(loc="upper right")
     ax_gamma.grid(alpha=0.3)
     fig.suptitle(title or "Model against plant, same commands")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    return path
+    return save(fig, Path(path))

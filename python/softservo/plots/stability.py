@@ -1,7 +1,7 @@
 """Picture of the stable region against Theorem 1's bound (PNG).
 
-Drawn on a bare `matplotlib.figure.Figure`, which renders with the Agg canvas without
-touching pyplot's global backend (so it works on machines without a screen).
+Drawn on a bare figure of `softservo.plots.common` (Agg canvas, no pyplot state), so it
+works on machines without a screen.
 """
 
 from __future__ import annotations
@@ -9,7 +9,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from softservo.control import _checks
 from softservo.control.stability import (
@@ -19,6 +18,7 @@ from softservo.control.stability import (
     spectral_radius,
     theorem1_bound,
 )
+from softservo.plots.common import new_figure, save
 
 
 def plot_stable_region(
@@ -72,7 +72,7 @@ def plot_stable_region(
     edges = np.linspace(0.0, kp_top, 401)
     kps = 0.5 * (edges[1:] + edges[:-1])
 
-    fig = Figure(figsize=(12, 4.8), layout="constrained")
+    fig = new_figure(12, 4.8)
     ax1, ax2 = fig.subplots(1, 2)
     rho = np.array([[spectral_radius(m, float(k), d) for k in kps] for d in lat])
     mesh = ax1.pcolormesh(
@@ -118,6 +118,4 @@ def plot_stable_region(
     ax2.legend(fontsize=8)
     if title:
         fig.suptitle(title)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    return path
+    return save(fig, path)
