@@ -43,7 +43,7 @@ def test_every_module_is_collected():
         "softservo.control.loop",
         "softservo.experiments.sweep",
         "softservo.plots.common",
-        "camera_tracking.tracking",
+        "camera_tracking.cli_common",
     ):
         assert name in MODULES
         assert doctest.testmod(importlib.import_module(name)).attempted > 0, name

@@ -149,7 +149,7 @@ def test_wand_then_lframe_calibration_recovers_the_rig(run_cli, tmp_path):
 # ------------------------------------------------------------------------- bad input
 def assert_one_line_error(result, *fragments):
     status, _, stderr = result
-    assert status != 0
+    assert status == 2, stderr
     lines = stderr.strip().splitlines()
     assert len(lines) == 1, stderr
     assert lines[0].startswith("softservo-track: error: ")
@@ -287,9 +287,30 @@ def test_installed_command_prints_no_traceback(tmp_path):
         text=True,
         timeout=60,
     )
-    assert proc.returncode == 1
+    assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "Traceback" not in proc.stderr
     assert "none.toml: calibration file not found" in proc.stderr
     help_text = subprocess.run([*exe, "--help"], capture_output=True, text=True, timeout=60)
     for command in ("calibrate-intrinsics", "calibrate-rig", "calibrate-wand", "track", "synth"):
         assert command in help_text.stdout
+
+
+def test_a_bug_is_an_internal_error_not_bad_input(run_cli, monkeypatch, tmp_path):
+    # A ValueError from inside the tracker (not from building objects from the options) is a
+    # bug: exit status 1, "internal error", and the traceback to report.
+    from camera_tracking import cli_track
+
+    def broken(path):
+        raise ValueError("index out of step")
+
+    monkeypatch.setattr(cli_track.Rig, "load", broken)
+    status, _, stderr = run_cli("track", "--calibration", tmp_path / "r.toml", "--source", "a=b")
+    assert status == 1
+    assert "Traceback" in stderr and "ValueError: index out of step" in stderr
+    assert "internal error" in stderr.strip().splitlines()[-1]
+
+
+def test_bad_option_values_refused_by_the_library_are_bad_input(run_cli, tmp_path):
+    # The wand's own check (spacings must differ) speaks for the --wand option.
+    result = run_cli("synth", "--out", tmp_path / "o", "--trajectory", "wand", "--wand", "0,1,2")
+    assert_one_line_error(result, "wand spacings must differ")

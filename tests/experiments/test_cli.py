@@ -166,3 +166,23 @@ def test_stability_json(capsys, tmp_path, scene_path, standin_plant):
     # kp beyond the exact bound with one step of delay is reported unstable.
     assert main([*argv[:3], "1.5", *argv[4:]]) == 0
     assert json.loads(capsys.readouterr().out)["stable"] is False
+
+
+def test_bad_option_is_exit_2_and_a_bug_is_an_internal_error(capsys, tmp_path, monkeypatch):
+    from softservo.cli import stability
+
+    # A value the library refuses while the command builds its objects: bad input, exit 2.
+    status = main(["stability", "diamond", "--period", "1", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert status == 2 and "period_steps must be >= 2" in err and "Traceback" not in err
+
+    # A ValueError from inside the work is a bug: exit 1, "internal error", the traceback.
+    def broken(*args, **kwargs):
+        raise ValueError("shapes out of step")
+
+    monkeypatch.setattr(stability, "jacobian_pairs", broken)
+    status = main(["stability", "diamond", "--points", "0", "--no-plot"])
+    err = capsys.readouterr().err
+    assert status == 1
+    assert "Traceback" in err and "ValueError: shapes out of step" in err
+    assert "internal error" in err.strip().splitlines()[-1]

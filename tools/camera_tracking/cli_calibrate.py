@@ -4,19 +4,16 @@ from __future__ import annotations
 
 import argparse
 import glob
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rich.console import Console
-from rich.progress import Progress
 from rich.table import Table
 
 from .boards import Board, CharucoBoard, Chessboard, parse_grid
-from .cli import emit, name_value, parse_points
+from .cli_common import console, emit, name_value, options, parse_floats, parse_points, progress_bar
 from .detection import DetectorSettings, MarkerDetector
-from .errors import CalibrationFailedError, ImageError
+from .errors import CalibrationFailedError, ImageError, UsageError
 from .ground import align_to_lframe
 from .intrinsics import calibrate_intrinsics
 from .pipeline import Tracker
@@ -25,17 +22,6 @@ from .rig_calibration import calibrate_rig
 from .sources import FrameSetReader, natural_key, open_source
 from .trajectories import DEFAULT_LFRAME
 from .wand import Wand, calibrate_wand
-
-console = Console()
-err_console = Console(stderr=True)
-
-
-@contextmanager
-def progress_bar(description: str, total: int | None):
-    """Show a progress bar on stderr (only on a terminal); yields an ``advance()`` callable."""
-    with Progress(console=err_console, transient=True, disable=not err_console.is_terminal) as p:
-        task = p.add_task(description, total=total)
-        yield lambda: p.advance(task)
 
 
 def add_board_args(p: argparse.ArgumentParser) -> None:
@@ -52,13 +38,14 @@ def add_board_args(p: argparse.ArgumentParser) -> None:
 
 def board_from_args(args: argparse.Namespace) -> Board:
     """Return the board the arguments describe."""
-    if args.chessboard:
-        cols, rows = parse_grid(args.chessboard, "--chessboard")
-        return Chessboard(cols, rows, args.square)
-    sx, sy = parse_grid(args.charuco, "--charuco")
-    if args.marker is None:
-        raise ValueError("--charuco needs --marker (the ArUco marker size in m)")
-    return CharucoBoard(sx, sy, args.square, args.marker, args.dictionary, args.legacy)
+    with options():
+        if args.chessboard:
+            cols, rows = parse_grid(args.chessboard, "--chessboard")
+            return Chessboard(cols, rows, args.square)
+        sx, sy = parse_grid(args.charuco, "--charuco")
+        if args.marker is None:
+            raise UsageError("--charuco needs --marker (the ArUco marker size in m)")
+        return CharucoBoard(sx, sy, args.square, args.marker, args.dictionary, args.legacy)
 
 
 # ------------------------------------------------------------------ calibrate-intrinsics
@@ -142,11 +129,11 @@ def _rig_run(args: argparse.Namespace) -> int:
     for spec in args.camera:
         name, pattern = name_value(spec, "--camera")
         if name in images:
-            raise ValueError(f"camera {name} given twice")
+            raise UsageError(f"camera {name} given twice")
         images[name] = expand_glob(name, pattern)
     unknown = [n for n in args.fisheye if n not in images]
     if unknown:
-        raise ValueError(f"--fisheye names unknown camera {unknown[0]!r}")
+        raise UsageError(f"--fisheye names unknown camera {unknown[0]!r}")
     total = sum(len(v) for v in images.values())
     with progress_bar("finding the board", total) as advance:
         result = calibrate_rig(
@@ -243,9 +230,9 @@ def _lframe_points(rig: Rig, frames: list[dict[str, np.ndarray]], n: int) -> np.
 
 def _wand_run(args: argparse.Namespace) -> int:
     intrinsics = Rig.load(args.intrinsics)
-    offsets = tuple(float(v) for v in args.wand.split(","))
-    wand = Wand(offsets)
-    detector = MarkerDetector(DetectorSettings(threshold=args.threshold))
+    with options():
+        wand = Wand(parse_floats(args.wand, "--wand"))
+        detector = MarkerDetector(DetectorSettings(threshold=args.threshold))
     frames, names = _detect_all(args.source, intrinsics, detector, "--source")
     result = calibrate_wand(
         frames, intrinsics.subset(names), wand, refine_intrinsics=args.refine_intrinsics

@@ -11,9 +11,9 @@ import numpy as np
 
 from . import trajectories as traj
 from .boards import parse_grid
-from .cli import emit, parse_points
-from .cli_calibrate import console, progress_bar
+from .cli_common import console, emit, options, parse_floats, parse_points, progress_bar
 from .csv_format import PositionsWriter, read_positions
+from .errors import UsageError
 from .rig import Rig
 from .sources import SyntheticSource
 from .synthetic import RenderSettings, StrayReflection, SyntheticRig, ring_rig
@@ -71,7 +71,7 @@ def parse_occlusion(text: str) -> tuple[str, int, int, int]:
         start, stop = (int(v) for v in span.split("-"))
         return cam, int(marker), start, stop
     except ValueError:
-        raise ValueError(f"--occlude must look like cam_1:0:10-20, got {text!r}") from None
+        raise UsageError(f"--occlude must look like cam_1:0:10-20, got {text!r}") from None
 
 
 def parse_stray(text: str) -> StrayReflection:
@@ -81,7 +81,7 @@ def parse_stray(text: str) -> StrayReflection:
         x, y = (float(v) for v in parts[1].split(","))
         extra = [float(v) for v in parts[2:]]
     except (ValueError, IndexError):
-        raise ValueError(
+        raise UsageError(
             f"--stray must look like cam_0:100,200[:R[:PEAK[:ELONG[:ANGLE]]]], got {text!r}"
         ) from None
     names = ("radius_px", "peak", "elongation", "angle_deg")
@@ -93,10 +93,10 @@ def _trajectory(args: argparse.Namespace) -> np.ndarray:
         table = read_positions(args.trajectory_csv)
         arrays = [table.trajectory(m) for m in table.markers]
         if len({len(a) for a in arrays}) != 1:
-            raise ValueError(f"{args.trajectory_csv}: markers have different frame counts")
+            raise UsageError(f"{args.trajectory_csv}: markers have different frame counts")
         out = np.stack(arrays, axis=1)
         if not np.all(np.isfinite(out)):
-            raise ValueError(f"{args.trajectory_csv}: trajectory has empty positions")
+            raise UsageError(f"{args.trajectory_csv}: trajectory has empty positions")
         return out
     markers = parse_points(args.markers, "--markers") if args.markers else traj.DEFAULT_MARKERS
     n = args.frames
@@ -108,32 +108,34 @@ def _trajectory(args: argparse.Namespace) -> np.ndarray:
         return traj.random_walk(markers, n, seed=args.seed)
     if args.trajectory == "wand":
         target = parse_points(args.target, "--target")[0]
-        wand = Wand(tuple(float(v) for v in args.wand.split(",")))
+        with options():
+            wand = Wand(parse_floats(args.wand, "--wand"))
         return traj.waved_wand(n, wand, center=target, extent=args.extent, seed=args.seed)
     return traj.lframe(n, markers if args.markers else traj.DEFAULT_LFRAME)
 
 
 def _synth_run(args: argparse.Namespace) -> int:
-    if args.rig:
-        rig = Rig.load(args.rig)
-    else:
-        rig = ring_rig(
-            args.cameras,
-            distance=args.distance,
-            elevation_deg=args.elevation,
-            target=parse_points(args.target, "--target")[0],
-            image_size=parse_grid(args.size, "--size"),
-            focal_px=args.focal,
+    with options():
+        if args.rig:
+            rig = Rig.load(args.rig)
+        else:
+            rig = ring_rig(
+                args.cameras,
+                distance=args.distance,
+                elevation_deg=args.elevation,
+                target=parse_points(args.target, "--target")[0],
+                image_size=parse_grid(args.size, "--size"),
+                focal_px=args.focal,
+            )
+        settings = RenderSettings(
+            marker_radius=args.marker_radius, psf_sigma_px=args.blur, noise=not args.no_noise
         )
-    settings = RenderSettings(
-        marker_radius=args.marker_radius, psf_sigma_px=args.blur, noise=not args.no_noise
-    )
-    strays = [parse_stray(s) for s in args.stray]
-    synth = SyntheticRig(rig, settings, strays, seed=args.seed)
-    trajectory = _trajectory(args)
-    source = SyntheticSource(
-        synth, trajectory, args.fps, [parse_occlusion(o) for o in args.occlude]
-    )
+        strays = [parse_stray(s) for s in args.stray]
+        synth = SyntheticRig(rig, settings, strays, seed=args.seed)
+        trajectory = _trajectory(args)
+        source = SyntheticSource(
+            synth, trajectory, args.fps, [parse_occlusion(o) for o in args.occlude]
+        )
     out = Path(args.out)
     for cam in rig:
         (out / cam.name).mkdir(parents=True, exist_ok=True)

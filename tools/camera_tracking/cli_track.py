@@ -10,10 +10,10 @@ import numpy as np
 from rich.table import Table
 
 from .boards import read_grey
-from .cli import emit, name_value
-from .cli_calibrate import console, progress_bar
+from .cli_common import console, emit, name_value, options, parse_points, progress_bar
 from .csv_format import PositionsWriter, read_positions
 from .detection import DetectorSettings
+from .errors import UsageError
 from .pipeline import Tracker
 from .rig import Rig
 from .sources import FrameSetReader, open_source
@@ -55,24 +55,23 @@ def _markers(text: str | None) -> int | list[str] | None:
         return int(text)
     names = [t.strip() for t in text.split(",") if t.strip()]
     if not names:
-        raise ValueError("--markers needs a count or names")
+        raise UsageError("--markers needs a count or names")
     return names
 
 
 def _track_run(args: argparse.Namespace) -> int:
-    from .cli import parse_points
-
     rig = Rig.load(args.calibration)
     masks = {}
     for spec in args.mask:
         name, path = name_value(spec, "--mask")
-        rig[name]
+        with options():
+            rig[name]
         masks[name] = read_grey(path) > 0
     sources = {}
     for spec in args.source:
         name, path = name_value(spec, "--source")
         if name not in rig:
-            raise ValueError(
+            raise UsageError(
                 f"--source names unknown camera {name!r} (cameras in {args.calibration}: "
                 f"{', '.join(rig.names)})"
             )
@@ -80,19 +79,21 @@ def _track_run(args: argparse.Namespace) -> int:
     reader = FrameSetReader(sources, rig)
     markers = _markers(args.markers)
     initial = parse_points(args.initial, "--initial") if args.initial else None
-    tracker = Tracker(
-        rig.subset(list(sources)),
-        markers,
-        initial,
-        detector=DetectorSettings(threshold=args.threshold),
-        masks=masks,
-        match_tolerance_px=args.tolerance,
-    )
+    with options():
+        tracker = Tracker(
+            rig.subset(list(sources)),
+            markers,
+            initial,
+            detector=DetectorSettings(threshold=args.threshold),
+            masks=masks,
+            match_tolerance_px=args.tolerance,
+        )
     publisher = None
     if args.publish:
         from .streaming import MarkerPublisher
 
-        publisher = MarkerPublisher(args.publish)
+        with options():
+            publisher = MarkerPublisher(args.publish)
     n_frames, reproj, valid_counts, rows = 0, [], {}, 0
     started = _time.perf_counter()
     try:

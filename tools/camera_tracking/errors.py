@@ -29,3 +29,7 @@ class SourceError(TrackingError):
 
 class CalibrationFailedError(TrackingError):
     """A calibration could not be computed from the data given (too few views, degenerate)."""
+
+
+class UsageError(TrackingError):
+    """A command-line option is malformed, out of range or names something that is not there."""

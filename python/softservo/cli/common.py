@@ -1,16 +1,26 @@
-"""What every sub-command shares: one-line errors instead of tracebacks, JSON output."""
+"""What every sub-command shares: its error handling, option types, JSON output.
+
+Bad input (`CliError`, a scene or mesh the loader refuses, an option value the library
+refuses while the command builds its objects from the options: `from_options`) is one line
+on stderr and exit status 2; a failure while running (the solver, a file that cannot be
+written) one line and exit status 1; any other exception is a bug in softservo: "internal
+error" with the traceback, exit status 1.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
 import sys
-from collections.abc import Callable
+import traceback
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
 
 from softservo import _fem
+from softservo.experiments.circle import UnreachableCircleError
 from softservo.mesh_io import MeshError
 from softservo.toml_check import SceneError
 
@@ -19,9 +29,38 @@ class CliError(Exception):
     """A user mistake on the command line: reported as one line, exit status 2."""
 
 
-# Errors that are the user's input, reported without a traceback.
-USER_ERRORS = (CliError, SceneError, MeshError, _fem.InputError, ValueError, FileNotFoundError)
+#: Errors that are the user's input, reported as one line without a traceback (exit 2).
+USER_ERRORS = (
+    CliError,
+    SceneError,
+    MeshError,
+    _fem.InputError,
+    UnreachableCircleError,
+    FileNotFoundError,
+)
+#: Failures while running on good input (exit 1).
 RUNTIME_ERRORS = (_fem.FemError, OSError)
+#: Exit status of bad input, of a failure while running (or a bug), of Ctrl-C.
+EXIT_USAGE, EXIT_FAILED, EXIT_INTERRUPTED = 2, 1, 130
+
+
+@contextmanager
+def from_options() -> Iterator[None]:
+    """Objects built inside come from the options: a ValueError there is bad input.
+
+    Examples
+    --------
+    >>> try:
+    ...     with from_options():
+    ...         int("three")
+    ... except CliError as exc:
+    ...     print(exc)
+    invalid literal for int() with base 10: 'three'
+    """
+    try:
+        yield
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
 
 
 def run_guarded(handler: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
@@ -30,13 +69,21 @@ def run_guarded(handler: Callable[[argparse.Namespace], int], args: argparse.Nam
         return handler(args)
     except USER_ERRORS as err:
         print(f"softservo {args.command}: error: {err}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     except RUNTIME_ERRORS as err:
         print(f"softservo {args.command}: failed: {err}", file=sys.stderr)
-        return 1
+        return EXIT_FAILED
     except KeyboardInterrupt:
         print(f"softservo {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+    except Exception as err:  # a bug: say so, with the traceback to report
+        traceback.print_exc(file=sys.stderr)
+        print(
+            f"softservo {args.command}: internal error (a bug in softservo, please report it "
+            f"with the traceback above): {type(err).__name__}: {err}",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED
 
 
 def _jsonable(value: Any) -> Any:
@@ -60,6 +107,17 @@ def positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
     if value <= 0:
         raise argparse.ArgumentTypeError(f"must be > 0, got {value}")
+    return value
+
+
+def non_negative_int(text: str) -> int:
+    """Parse an integer >= 0 (an argparse type)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
     return value
 
 

@@ -15,7 +15,14 @@ from rich.console import Console
 from rich.table import Table
 
 import softservo
-from softservo.cli.common import CliError, positive_float, positive_int, print_json
+from softservo.cli.common import (
+    CliError,
+    from_options,
+    non_negative_int,
+    positive_float,
+    positive_int,
+    print_json,
+)
 from softservo.control import CONTROLLERS, ControllerConfig
 from softservo.control.config import LOSS_MODES, MODEL_FEEDFORWARDS
 from softservo.experiments import (
@@ -28,17 +35,6 @@ from softservo.experiments import (
 from softservo.experiments.log import check_writable
 from softservo.experiments.plant_factory import PlantUnavailableError, sensor_overrides
 from softservo.experiments.spec import ALLOCATIONS, SENSORS, format_loss
-
-
-def non_negative_int(text: str) -> int:
-    """Parse an integer >= 0 (an argparse type)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
-    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -207,7 +203,8 @@ def summary_table(summary: dict) -> Table:
 
 def main(args: argparse.Namespace) -> int:
     """Run ``softservo run``."""
-    spec = spec_from_args(args)
+    with from_options():
+        spec = spec_from_args(args)
     scene = softservo.find_scene(args.scene)
     out = args.out if args.out is not None else Path("runs") / f"{scene.name}-{spec.controller}"
     try:

@@ -17,8 +17,14 @@ from rich.console import Console
 from rich.table import Table
 
 import softservo
-from softservo.cli.common import CliError, positive_float, positive_int, print_json
-from softservo.cli.run import non_negative_int
+from softservo.cli.common import (
+    CliError,
+    from_options,
+    non_negative_int,
+    positive_float,
+    positive_int,
+    print_json,
+)
 from softservo.control import analyse, analyse_worst
 from softservo.experiments import TrajectorySpec, default_circle, plant_factory
 from softservo.experiments.log import check_writable
@@ -76,7 +82,9 @@ def main(args: argparse.Namespace) -> int:
     steps: list[int] = []
     trajectory = None
     if args.points > 0:
-        choice = default_circle(model, TrajectorySpec(period_steps=args.period))
+        with from_options():
+            spec = TrajectorySpec(period_steps=args.period)
+        choice = default_circle(model, spec)
         trajectory = choice.circle
         steps = [round(i * args.period / args.points) for i in range(args.points)]
     pairs = jacobian_pairs(model, plant, trajectory, steps)

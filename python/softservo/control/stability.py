@@ -26,13 +26,15 @@ kp < 0.618 (d = 2): one step of delay halves the stable range.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import control
 import numpy as np
 
 from softservo.control import _checks
 from softservo.control.allocation import RCOND, pseudo_inverse
+
+if TYPE_CHECKING:
+    import control
 
 
 def loop_gain_matrix(
@@ -99,6 +101,8 @@ def loop_system(
     b = np.zeros((a.shape[0], n))
     b[:n] = np.eye(n)
     c = b.T.copy()
+    import control  # here, not at the top: python-control imports matplotlib
+
     return control.ss(a, b, c, np.zeros((n, n)), dt=_checks.positive("dt", dt))
 
 
@@ -270,7 +274,7 @@ def analyse(
     else:
         gain = _checks.positive("kp", kp)
     sys = loop_system(m, gain, d, dt)
-    poles = np.asarray(control.poles(sys))
+    poles = np.asarray(sys.poles())
     rho = float(np.abs(poles).max())
     stable = rho < 1.0
     certified = bound is not None and d == 0 and gain < bound

@@ -103,6 +103,10 @@ def circle_tension(
     return min_tension, reach
 
 
+class UnreachableCircleError(ValueError):
+    """No placement of the requested circle keeps every cable of the model taut (bad input)."""
+
+
 def default_circle(model: ModelRobot, spec: TrajectorySpec | None = None) -> CircleChoice:
     """The circle of `spec` on `model`: at the settled effector, or raised until cables stay taut.
 
@@ -115,7 +119,7 @@ def default_circle(model: ModelRobot, spec: TrajectorySpec | None = None) -> Cir
 
     Raises
     ------
-    ValueError
+    UnreachableCircleError
         When no lift up to 30 mm keeps every cable at ``spec.min_tension``.
     """
     spec = spec if spec is not None else TrajectorySpec()
@@ -145,7 +149,7 @@ def default_circle(model: ModelRobot, spec: TrajectorySpec | None = None) -> Cir
                 tried=tuple(tried),
             )
     seen = ", ".join(f"{a * 1e3:g} mm: {t:.3g} N" for a, t in tried)
-    raise ValueError(
+    raise UnreachableCircleError(
         f"no circle of radius {spec.radius * 1e3:g} mm keeps every cable at "
         f"{spec.min_tension:g} N (smallest tension by lift: {seen}{problem})"
     )

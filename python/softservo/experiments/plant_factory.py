@@ -74,8 +74,8 @@ def simulated(robot: object) -> SimulatedPlant:
     """
     if not isinstance(robot, SimulatedPlant):
         raise ValueError(
-            f"{type(robot).__name__} has no truth() and true_jacobian(): metrics and the "
-            "stability analysis need the ground truth of a simulated robot"
+            f"{type(robot).__name__} has no truth() accessor: metrics need the ground truth "
+            "of a simulated robot (truth() and true_jacobian(), softservo.interface.SimulatedPlant)"
         )
     return robot
 
