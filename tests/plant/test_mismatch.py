@@ -81,8 +81,10 @@ def test_rest_pair_is_model_and_plant_at_rest(diamond):
     model.reset()
     at_rest = make_simulated_robot(diamond, overrides=COARSE)
     assert pair.label == "rest" and not pair.command.any()
-    np.testing.assert_allclose(pair.model_jacobian, model.jacobian(fresh=True), rtol=1e-9)
-    # three zero commands leave the plant where it rests, up to its solver tolerance
+    # equal up to the solver's tolerance (each reset solves the rest state again)
+    np.testing.assert_allclose(
+        pair.model_jacobian, model.jacobian(fresh=True), rtol=1e-3, atol=1e-6
+    )
     np.testing.assert_allclose(pair.jacobian, at_rest.true_jacobian(), rtol=1e-3, atol=1e-6)
     assert pair.gamma == pytest.approx(mismatch_gamma(pair.jacobian, pair.model_jacobian))
     assert 1e-4 < pair.open_loop_error < 3e-3  # the coarse plant's offset at rest (m)
