@@ -148,6 +148,11 @@ class Robot:
         """What the last equilibrium solve did (iterations, residual, phase times)."""
         return self.workspace.stats
 
+    @property
+    def factor_policy(self) -> str:
+        """When the solver refactorises the tangent (``workspace.factor_policy``)."""
+        return str(self.workspace.factor_policy)
+
     def spawn(self) -> Robot:
         """A new robot sharing this one's model, with its own state (a new workspace)."""
         return Robot(self.scene, model=self.model)

@@ -10,6 +10,7 @@ from softservo.control import (
     ClosedLoopController,
     ConstrainedAllocation,
     ControllerConfig,
+    Line,
     OpenLoopController,
     ServoLoop,
     SwitchedController,
@@ -282,3 +283,26 @@ class ThreeCablesModel(AnalyticRobot):
 
     def jacobian(self):
         return super().jacobian()[:, :3]
+
+
+def test_records_are_not_changed_after_they_are_made():
+    import dataclasses
+
+    from softservo.control import StepTimes
+
+    plant = mismatched_plant()
+    ctrl = ClosedLoopController(AnalyticRobot())
+    direct = ctrl.step(plant.read(), plant.truth().effector, plant.truth().effector)
+    assert isinstance(direct.times, StepTimes) and direct.times.read is None
+    assert "read" not in direct.to_dict()["times"]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        direct.times.read = 0.0  # type: ignore[misc]
+    loop = ServoLoop(
+        plant, ClosedLoopController(AnalyticRobot()), Line([0, 0, 0.1], [0, 0, 0.1], 5)
+    )
+    record = loop.step()
+    assert record.times["read"] >= 0.0 and record.times["loop"] >= record.times["control"]
+    later = record.with_times(wait=0.25)
+    assert later.times["wait"] == 0.25 and record.times.wait is None
+    with pytest.raises(KeyError, match="no time 'wait'"):
+        record.times["wait"]

@@ -94,3 +94,46 @@ def test_bad_shapes_and_nan_are_named():
         controller1_increment(np.zeros(3), [0.0, 0.0], [0.0, 0.0], [0.0, 0.0], kp=0.5)
     with pytest.raises(ValueError, match="model_command must have length 2"):
         blended_command(np.zeros(2), np.zeros(3), np.zeros(2), 0.5)
+
+
+def test_a_closed_loop_step_is_the_paper_equations():
+    # With the paper's allocation and options, one closed-loop step moves the robot's input
+    # by eq. (12) and the model's by eq. (13), computed by the functions named after them.
+    from softservo.control import AnalyticRobot, ClosedLoopController
+    from softservo.interface import Measurement
+
+    ctrl = ClosedLoopController(AnalyticRobot())
+    before = ctrl.predictor.state()
+    y = before.effector + np.array([0.002, -0.001, 0.0005])
+    d, d_next = before.effector, before.effector + np.array([0.0, 0.0003, 0.0])
+    rec = ctrl.step(Measurement(0.0, y, True), d, d_next)
+    cfg = ctrl.config
+    np.testing.assert_allclose(
+        rec.delta_a, controller1_increment(before.jacobian, y, d, d_next, cfg.kp), atol=1e-15
+    )
+    np.testing.assert_allclose(
+        rec.delta_a_model,
+        controller2_increment(before.jacobian, before.effector, y, cfg.kps),
+        atol=1e-15,
+    )
+
+
+def test_the_controllers_call_the_named_equations(monkeypatch):
+    from softservo.control import AnalyticRobot, SwitchedController, controllers, laws, predictor
+    from softservo.interface import Measurement
+
+    calls = []
+    for module in (controllers, predictor):
+        for name in ("controller1_allocation", "controller2_allocation"):
+            if hasattr(module, name):
+                law = getattr(laws, name)
+                monkeypatch.setattr(
+                    module, name, lambda *a, _n=name, _law=law: calls.append(_n) or _law(*a)
+                )
+    ctrl = SwitchedController(AnalyticRobot())
+    rest = ctrl.predictor.state().effector
+    ctrl.step(Measurement(0.0, rest + 0.001, True), rest, rest)  # closed loop: eqs. (12), (13)
+    assert calls == ["controller1_allocation", "controller2_allocation"]
+    calls.clear()
+    ctrl.step(Measurement(0.1, np.full(3, np.nan), False), rest, rest)  # lost: open loop
+    assert calls == ["controller1_allocation"]  # the model runs controller 1 on itself

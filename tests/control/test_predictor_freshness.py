@@ -10,14 +10,15 @@ import pytest
 import softservo
 from softservo.control import SimulationPredictor
 from softservo.control.analytic import AnalyticRobot
+from softservo.control.predictor import FreshJacobianModel, ModelRobot
 
 
 class RecordingModel(AnalyticRobot):
-    """An analytic model with FEM-like solver policy and statistics that records ``fresh``."""
+    """A `FreshJacobianModel`: analytic, with FEM-like policy and statistics; records ``fresh``."""
 
     def __init__(self, policy: str, iterations: int = 1, factorizations: int = 1) -> None:
         super().__init__()
-        self.workspace = SimpleNamespace(factor_policy=policy)
+        self.factor_policy = policy
         self.stats = SimpleNamespace(iterations=iterations, factorizations=factorizations)
         self.asked: list[bool] = []
         self._depth = 0  # the analytic methods call each other: record outer calls only
@@ -60,13 +61,33 @@ def test_policy_is_read_at_every_step_and_an_explicit_choice_wins():
     model = RecordingModel("every_step", iterations=1)
     pred = SimulationPredictor(model)
     pred.state()
-    model.workspace.factor_policy = "reuse"
+    model.factor_policy = "reuse"
     pred.advance(np.array([0.001, 0.0, 0.0, 0.0]))
     pred.state()
     assert model.asked == [False, False, True, True]
     forced = RecordingModel("reuse")
     SimulationPredictor(forced, fresh_jacobian=False).state()
     assert forced.asked == [False, False]
+
+
+def test_the_protocols_say_which_models_choose_their_factor():
+    assert isinstance(RecordingModel("reuse"), FreshJacobianModel)
+    assert isinstance(AnalyticRobot(), ModelRobot)
+    assert not isinstance(AnalyticRobot(), FreshJacobianModel)  # always a fresh Ĵ
+    robot = softservo.load_scene("diamond")
+    assert isinstance(robot, FreshJacobianModel)
+    assert robot.factor_policy == robot.workspace.factor_policy
+
+
+def test_a_model_missing_part_of_the_contract_is_named():
+    class Partial:
+        n_actuators, n_effector_dofs = 4, 3
+
+        def reset(self):
+            pass
+
+    with pytest.raises(ValueError, match="no set_cable_displacement, effector_position"):
+        SimulationPredictor(Partial())
 
 
 @pytest.mark.slow

@@ -19,6 +19,7 @@ from softservo.control.allocation import (
     ActuatorState,
     AllocationResult,
     Allocator,
+    BoundedAllocator,
     ConstrainedAllocation,
     InfeasibleAllocationError,
     PseudoInverseAllocation,
@@ -38,15 +39,22 @@ from softservo.control.corrections import BroydenCorrection, IntegralAction
 from softservo.control.gains import AdaptiveGain, FixedGain, GainSchedule
 from softservo.control.laws import (
     blended_command,
+    controller1_allocation,
     controller1_increment,
+    controller2_allocation,
     controller2_increment,
     fade_in_gain,
     tracking_request,
 )
 from softservo.control.limits import ActuatorLimits
 from softservo.control.loop import ServoLoop
-from softservo.control.predictor import ModelRobot, ModelState, SimulationPredictor
-from softservo.control.records import StepRecord
+from softservo.control.predictor import (
+    FreshJacobianModel,
+    ModelRobot,
+    ModelState,
+    SimulationPredictor,
+)
+from softservo.control.records import StepOutcome, StepRecord, StepTimes
 from softservo.control.stability import (
     StabilityReport,
     analyse,
@@ -79,6 +87,7 @@ __all__ = [
     "Allocator",
     "AnalyticPlant",
     "AnalyticRobot",
+    "BoundedAllocator",
     "BroydenCorrection",
     "Circle",
     "ClosedLoopController",
@@ -87,6 +96,7 @@ __all__ = [
     "ControllerConfig",
     "FigureEight",
     "FixedGain",
+    "FreshJacobianModel",
     "GainSchedule",
     "InfeasibleAllocationError",
     "IntegralAction",
@@ -98,14 +108,18 @@ __all__ = [
     "ServoLoop",
     "SimulationPredictor",
     "StabilityReport",
+    "StepOutcome",
     "StepRecord",
+    "StepTimes",
     "SwitchedController",
     "Trajectory",
     "Waypoints",
     "analyse",
     "analyse_worst",
     "blended_command",
+    "controller1_allocation",
     "controller1_increment",
+    "controller2_allocation",
     "controller2_increment",
     "fade_in_gain",
     "loop_gain_matrix",

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import quadprog
@@ -110,6 +110,20 @@ class Allocator(Protocol):
         self, jacobian: np.ndarray, request: np.ndarray, state: ActuatorState
     ) -> AllocationResult:
         """Δδ_a for the request v (m), given Ĵ and the actuator state."""
+        ...
+
+
+@runtime_checkable
+class BoundedAllocator(Allocator, Protocol):
+    """An allocator with displacement limits (`ConstrainedAllocation`).
+
+    The switched controller clips the robot's open-loop input to these limits, which the
+    allocator enforces on closed-loop increments.
+    """
+
+    @property
+    def limits(self) -> ActuatorLimits:
+        """Displacement, rate and tension limits."""
         ...
 
 

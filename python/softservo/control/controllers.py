@@ -27,13 +27,14 @@ from softservo.control import _checks
 from softservo.control.allocation import (
     ActuatorState,
     Allocator,
+    BoundedAllocator,
     PseudoInverseAllocation,
 )
 from softservo.control.config import ControllerConfig
 from softservo.control.corrections import BroydenCorrection, IntegralAction
-from softservo.control.laws import blended_command, fade_in_gain, tracking_request
+from softservo.control.laws import blended_command, controller1_allocation, fade_in_gain
 from softservo.control.predictor import ModelRobot, ModelState, SimulationPredictor
-from softservo.control.records import StepRecord
+from softservo.control.records import StepOutcome, StepRecord, StepTimes
 from softservo.interface import Measurement
 
 #: The return fade-in stops once the remaining fraction (1 − p)^(n+1) is below this.
@@ -137,8 +138,8 @@ class Controller(ABC):
         record = StepRecord(
             step=self._k,
             time=float(measurement.time),
-            mode=out["mode"],
-            event=out.get("event", ""),
+            mode=out.mode,
+            event=out.event,
             valid=valid,
             desired=d,
             desired_next=d_next,
@@ -149,17 +150,17 @@ class Controller(ABC):
             model_tension=before.tension
             if before.tension is not None
             else np.full(self.n_actuators, np.nan),
-            kp=out.get("kp", float("nan")),
-            model_gain=out["model_gain"],
-            residual=out.get("residual", 0.0),
-            active_constraints=out.get("active", ()),
-            times={
-                "control": time.perf_counter() - t0,
-                "model_solve": times.solve,
-                "jacobian": times.jacobian,
-                "compliance": times.compliance,
-                "allocation": out.get("allocation_s", 0.0),
-            },
+            kp=out.kp,
+            model_gain=out.model_gain,
+            residual=out.residual,
+            active_constraints=out.active_constraints,
+            times=StepTimes(
+                control=time.perf_counter() - t0,
+                model_solve=times.solve,
+                jacobian=times.jacobian,
+                compliance=times.compliance,
+                allocation=out.allocation_seconds,
+            ),
         )
         self._k += 1
         self._was_valid = valid
@@ -168,42 +169,49 @@ class Controller(ABC):
     @abstractmethod
     def _step(
         self, y: np.ndarray, valid: bool, d: np.ndarray, d_next: np.ndarray, st: ModelState
-    ) -> dict:
-        """Update self.command and the model; return the record's mode, gains and times."""
+    ) -> StepOutcome:
+        """Update self.command and the model; return what the law did."""
 
     # The two halves every controller combines.
     def _closed_loop(
-        self, y: np.ndarray, d: np.ndarray, d_next: np.ndarray, st: ModelState, fade: int | None
-    ) -> dict:
+        self,
+        y: np.ndarray,
+        d: np.ndarray,
+        d_next: np.ndarray,
+        st: ModelState,
+        fade: int | None,
+        event: str = "",
+    ) -> StepOutcome:
         """Run controller 1 on the robot (eq. (12)) and controller 2 on the model (eq. (13))."""
         cfg = self.config
         e = y - d
         kp = self._gain(float(np.linalg.norm(e)))
         if fade is not None:
             kp = fade_in_gain(kp, cfg.p, fade)
-        v = tracking_request(y, d, kp, d_next)
-        if self.integral is not None:
-            v = v + self.integral.request(e)
+        integral = self.integral.request(e) if self.integral is not None else None
         jac = st.jacobian
         if self.jacobian_correction is not None:
             self._learn_jacobian(y)
             jac = self.jacobian_correction.corrected(st.jacobian)
-        res = self.allocator.allocate(jac, v, self._robot_actuator_state(st))
+        res = controller1_allocation(
+            jac, y, d, d_next, kp, self.allocator, self._robot_actuator_state(st), integral
+        )
         # Controller 2: the model follows the measured robot; feed-forward y_{k+1} − y_k is
         # unknown (paper: dropped) or predicted from the robot's own increment.
         y_next = y + jac @ res.increment if cfg.model_feedforward == "robot-increment" else None
-        res_s = self.predictor.allocate_towards(self.model_allocator, y, cfg.kps, y_next)
+        res_s = self.predictor.allocate_following(self.model_allocator, y, cfg.kps, y_next)
         self._last_seen = (y.copy(), self.command.copy(), st.jacobian)
         self.command = self.command + res.increment
         self.predictor.advance(res_s.increment)
-        return {
-            "mode": "closed-loop",
-            "kp": kp,
-            "model_gain": cfg.kps,
-            "residual": res.residual,
-            "active": res.active,
-            "allocation_s": res.seconds + res_s.seconds,
-        }
+        return StepOutcome(
+            mode="closed-loop",
+            model_gain=cfg.kps,
+            kp=kp,
+            residual=res.residual,
+            active_constraints=res.active,
+            allocation_seconds=res.seconds + res_s.seconds,
+            event=event,
+        )
 
     def _robot_actuator_state(self, st: ModelState) -> ActuatorState:
         """Return the allocator's view of the robot: its input, and the model's tension there.
@@ -255,7 +263,7 @@ class OpenLoopController(Controller):
     def _step(self, y, valid, d, d_next, st):
         inc, secs = self._model_open_loop(d, d_next)
         self.command = self.predictor.advance(inc)
-        return {"mode": "open-loop", "model_gain": self.config.kpo, "allocation_s": secs}
+        return StepOutcome("open-loop", self.config.kpo, allocation_seconds=secs)
 
 
 class ClosedLoopController(Controller):
@@ -269,7 +277,7 @@ class ClosedLoopController(Controller):
 
     def _step(self, y, valid, d, d_next, st):
         if not valid:
-            return {"mode": "hold", "model_gain": self.config.kps}
+            return StepOutcome("hold", self.config.kps)
         return self._closed_loop(y, d, d_next, st, fade=None)
 
 
@@ -284,12 +292,11 @@ class SwitchedController(Controller):
             event = "" if self._was_valid else "regained"
             if event and cfg.return_blend:
                 self._since_return = 0
-            out = self._closed_loop(y, d, d_next, st, fade=self._since_return)
+            out = self._closed_loop(y, d, d_next, st, fade=self._since_return, event=event)
             if self._since_return is not None:
                 self._since_return += 1
                 if (1.0 - cfg.p) ** (self._since_return + 1) < _FADE_DONE:
                     self._since_return = None
-            out["event"] = event
             return out
         event = "lost" if self._was_valid else ""
         if event:
@@ -307,15 +314,14 @@ class SwitchedController(Controller):
         inc, secs = self._model_open_loop(d + offset, d_next + offset)
         if cfg.loss_mode == "converge":
             command = blended_command(self.command, st.command, inc, cfg.p)
-            limits = getattr(self.allocator, "limits", None)
-            if limits is not None:
-                lower, upper, _ = limits.bounds(self.n_actuators)
+            if isinstance(self.allocator, BoundedAllocator):
+                lower, upper, _ = self.allocator.limits.bounds(self.n_actuators)
                 command = np.clip(command, lower, upper)
         else:
             command = self.command + inc
         self.command = command
         self.predictor.advance(inc)
-        return {"mode": "open-loop", "event": event, "model_gain": cfg.kpo, "allocation_s": secs}
+        return StepOutcome("open-loop", cfg.kpo, allocation_seconds=secs, event=event)
 
 
 CONTROLLERS: dict[str, type[Controller]] = {

@@ -25,9 +25,12 @@ and, since y_{k+1} is not known when the step is computed, the paper's simplific
 Open loop (Fig. 1): the model runs controller 1 on itself towards d with gain kpo,
 Δδ^s_k = −Ĵ⁺ (kpo (ŷ_k − d_k) + d_k − d_{k+1}), and the robot receives the same input.
 
-Every law here returns the request v (m), so that the pseudo-inverse of eq. (11) or a
-constrained allocation (`softservo.control.allocation`) can turn it into Δδ; the
-``*_increment`` functions apply Ĵ⁺ directly and are the paper's equations verbatim.
+`tracking_request` is the bracket every law shares (the effector request v, m).
+`controller1_allocation` and `controller2_allocation` are eqs. (12) and (13) with the
+allocation as a parameter: the pseudo-inverse of eq. (11) or a constrained allocation
+(`softservo.control.allocation`); the controllers run these. `controller1_increment` and
+`controller2_increment` are the same functions with the pseudo-inverse: the paper's
+equations verbatim.
 """
 
 from __future__ import annotations
@@ -35,7 +38,13 @@ from __future__ import annotations
 import numpy as np
 
 from softservo.control import _checks
-from softservo.control.allocation import RCOND, pseudo_inverse
+from softservo.control.allocation import (
+    RCOND,
+    ActuatorState,
+    AllocationResult,
+    Allocator,
+    PseudoInverseAllocation,
+)
 
 
 def tracking_request(
@@ -75,6 +84,62 @@ def tracking_request(
     return v
 
 
+def controller1_allocation(
+    jacobian: np.ndarray,
+    measured: np.ndarray,
+    desired: np.ndarray,
+    desired_next: np.ndarray | None,
+    kp: float,
+    allocator: Allocator,
+    actuators: ActuatorState,
+    extra_request: np.ndarray | None = None,
+) -> AllocationResult:
+    """Controller 1, eq. (12), with its allocation: Δδ_k for v_k = −kp e_k + (d_{k+1} − d_k).
+
+    Parameters
+    ----------
+    jacobian : numpy.ndarray
+        Ĵ (or a corrected Ĵ), shape (n_effector_dofs, n_actuators).
+    measured, desired, desired_next : numpy.ndarray
+        y_k, d_k, d_{k+1} (m); ``desired_next=None`` drops the feed-forward.
+    kp : float
+        Gain, > 0.
+    allocator : Allocator
+        Eq. (11)'s pseudo-inverse, or a constrained allocation.
+    actuators : ActuatorState
+        The actuators' state the allocator may use.
+    extra_request : numpy.ndarray, optional
+        Added to v_k (e.g. integral action), m.
+
+    Returns
+    -------
+    AllocationResult
+        Δδ_k and how it was chosen.
+    """
+    v = tracking_request(measured, desired, _checks.positive("kp", kp), desired_next)
+    if extra_request is not None:
+        v = v + _checks.vector("extra_request", extra_request, v.shape[0])
+    return allocator.allocate(jacobian, v, actuators)
+
+
+def controller2_allocation(
+    jacobian: np.ndarray,
+    model_effector: np.ndarray,
+    measured: np.ndarray,
+    kps: float,
+    measured_next: np.ndarray | None,
+    allocator: Allocator,
+    actuators: ActuatorState,
+) -> AllocationResult:
+    """Controller 2, eq. (13), with its allocation: the model's Δδ^s_k towards the robot's y_k.
+
+    v^s_k = −kps (ŷ_k − y_k) + (y_{k+1} − y_k); ``measured_next=None`` (y_{k+1} unknown) is
+    the paper's simplification v^s_k = −kps e^s_k. Parameters as `controller1_allocation`.
+    """
+    v = tracking_request(model_effector, measured, _checks.positive("kps", kps), measured_next)
+    return allocator.allocate(jacobian, v, actuators)
+
+
 def controller1_increment(
     jacobian: np.ndarray,
     measured: np.ndarray,
@@ -85,6 +150,8 @@ def controller1_increment(
 ) -> np.ndarray:
     """Eq. (12): Δδ_k = −Ĵ⁺ (kp e_k + d_k − d_{k+1}), e_k = y_k − d_k.
 
+    `controller1_allocation` with eq. (11)'s pseudo-inverse.
+
     Examples
     --------
     >>> J = np.array([[2.0, 0.0], [0.0, 4.0]])
@@ -92,8 +159,10 @@ def controller1_increment(
     ...                       kp=0.5).tolist()
     [-0.25, 0.125]
     """
-    v = tracking_request(measured, desired, _checks.positive("kp", kp), desired_next)
-    return pseudo_inverse(jacobian, rcond) @ v
+    j = _checks.matrix("jacobian", jacobian)
+    pinv = PseudoInverseAllocation(rcond)
+    idle = ActuatorState(np.zeros(j.shape[1]))
+    return controller1_allocation(j, measured, desired, desired_next, kp, pinv, idle).increment
 
 
 def controller2_increment(
@@ -107,10 +176,20 @@ def controller2_increment(
     """Eq. (13): Δδ^s_k = −Ĵ⁺ (kps e^s_k + y_k − y_{k+1}), e^s_k = ŷ_k − y_k.
 
     With ``measured_next=None`` (y_{k+1} unknown) this is the paper's simplification
-    Δδ^s_k = −kps Ĵ⁺ e^s_k.
+    Δδ^s_k = −kps Ĵ⁺ e^s_k. `controller2_allocation` with eq. (11)'s pseudo-inverse.
+
+    Examples
+    --------
+    >>> J = np.array([[2.0, 0.0], [0.0, 4.0]])
+    >>> controller2_increment(J, np.array([1.0, 1.0]), np.zeros(2), kps=0.5).tolist()
+    [-0.25, -0.125]
     """
-    v = tracking_request(model_effector, measured, _checks.positive("kps", kps), measured_next)
-    return pseudo_inverse(jacobian, rcond) @ v
+    j = _checks.matrix("jacobian", jacobian)
+    pinv = PseudoInverseAllocation(rcond)
+    idle = ActuatorState(np.zeros(j.shape[1]))
+    return controller2_allocation(
+        j, model_effector, measured, kps, measured_next, pinv, idle
+    ).increment
 
 
 def blended_command(

@@ -78,9 +78,8 @@ class ServoLoop:
         t2 = time.perf_counter()
         self.robot.send(record.delta_a)
         t3 = time.perf_counter()
-        record.times.update({"read": t1 - t0, "send": t3 - t2, "loop": t3 - t0})
         self.k += 1
-        return record
+        return record.with_times(read=t1 - t0, send=t3 - t2, loop=t3 - t0)
 
     def steps(self, n: int) -> Iterator[StepRecord]:
         """Run ``n`` periods, yielding each record as soon as it exists (log incrementally)."""

@@ -13,18 +13,18 @@ the model's work.
 
 from __future__ import annotations
 
-import inspect
 import time
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from softservo.control import _checks
 from softservo.control.allocation import ActuatorState, AllocationResult, Allocator
-from softservo.control.laws import tracking_request
+from softservo.control.laws import controller1_allocation, controller2_allocation
 
 
+@runtime_checkable
 class ModelRobot(Protocol):
     """The part of the model-robot contract the predictor uses (docs/contracts.md)."""
 
@@ -64,6 +64,48 @@ class ModelRobot(Protocol):
 
     def cable_displacement(self) -> np.ndarray:
         """Actual cable shortening (m), >= the command for slack cables."""
+        ...
+
+
+class SolveStats(Protocol):
+    """What the last equilibrium solve did (`softservo._fem.SolveStats`)."""
+
+    @property
+    def factorizations(self) -> int:
+        """Factorisations of the tangent."""
+        ...
+
+    @property
+    def iterations(self) -> int:
+        """Newton iterations."""
+        ...
+
+
+@runtime_checkable
+class FreshJacobianModel(ModelRobot, Protocol):
+    """A model whose Ĵ can come from the factor its last solve left (`softservo.Robot`).
+
+    ``jacobian(fresh)`` and ``compliance(fresh)``: True factorises the tangent at the
+    converged state, False reuses the solve's factor (cheaper, up to a few % off); the
+    predictor decides which from ``factor_policy`` and the last solve's ``stats``.
+    """
+
+    @property
+    def factor_policy(self) -> str:
+        """When the solver refactorises: every_iteration, every_step, reuse, background."""
+        ...
+
+    @property
+    def stats(self) -> SolveStats:
+        """The last solve's statistics."""
+        ...
+
+    def jacobian(self, fresh: bool = True) -> np.ndarray:
+        """J = Wea Waa⁻¹ from a fresh factor or the solve's."""
+        ...
+
+    def compliance(self, fresh: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """(Waa, Wea) from a fresh factor or the solve's."""
         ...
 
 
@@ -119,7 +161,7 @@ class SimulationPredictor:
     with_tension : bool
         Also read λ^s and Waa every step (needed by `ConstrainedAllocation`, and logged).
     fresh_jacobian : bool or None
-        For models whose ``jacobian``/``compliance`` take ``fresh`` (the FEM Robot): True
+        For a `FreshJacobianModel` (the FEM Robot; other models always give a fresh Ĵ): True
         factorises K at the converged state; False uses the factor the solve left. None
         (default) decides after every solve, from the model's factor policy and solve
         statistics: the solve's own factor where it is one update from the converged state
@@ -141,12 +183,15 @@ class SimulationPredictor:
     def __init__(
         self, model: ModelRobot, with_tension: bool = True, fresh_jacobian: bool | None = None
     ) -> None:
-        for attr in ("set_cable_displacement", "effector_position", "jacobian", "reset"):
-            if not callable(getattr(model, attr, None)):
-                raise ValueError(f"model has no method {attr}() of the Robot contract")
+        if not isinstance(model, ModelRobot):
+            missing = [m for m in _MODEL_MEMBERS if not hasattr(model, m)]
+            raise ValueError(
+                f"model has no {', '.join(missing)} of the model-robot contract "
+                '(docs/contracts.md, "Model robot")'
+            )
         self.model = model
         self.with_tension = bool(with_tension)
-        self._takes_fresh = _takes_fresh(model.jacobian)
+        self._fresh_model = model if isinstance(model, FreshJacobianModel) else None
         self.fresh_jacobian = fresh_jacobian
         self.n_actuators = int(model.n_actuators)
         self.n_effector_dofs = int(model.n_effector_dofs)
@@ -165,13 +210,22 @@ class SimulationPredictor:
     def state(self) -> ModelState:
         """ŷ, Ĵ (and λ, Waa) at the current configuration, computed once per configuration."""
         if self._state is None:
-            kw = {"fresh": self._fresh()} if self._takes_fresh else {}
             t0 = time.perf_counter()
-            jac = np.array(self.model.jacobian(**kw), dtype=np.float64)
+            fresh_model = self._fresh_model
+            if fresh_model is not None:
+                fresh = self._fresh(fresh_model)
+                jac = np.array(fresh_model.jacobian(fresh), dtype=np.float64)
+            else:
+                jac = np.array(self.model.jacobian(), dtype=np.float64)
             t1 = time.perf_counter()
             tension = waa = None
             if self.with_tension:
-                waa = np.array(self.model.compliance(**kw)[0], dtype=np.float64)
+                compliance = (
+                    fresh_model.compliance(fresh)
+                    if fresh_model is not None
+                    else self.model.compliance()
+                )
+                waa = np.array(compliance[0], dtype=np.float64)
                 tension = np.array(self.model.cable_tension(), dtype=np.float64)
             t2 = time.perf_counter()
             self.times.jacobian += t1 - t0
@@ -187,15 +241,15 @@ class SimulationPredictor:
             self._state = ModelState(self.command.copy(), effector, jac, tension, waa)
         return self._state
 
-    def _fresh(self) -> bool:
+    def _fresh(self, model: FreshJacobianModel) -> bool:
         """Whether Ĵ needs a fresh factor (see ``fresh_jacobian``)."""
         if self.fresh_jacobian is not None:
             return bool(self.fresh_jacobian)
-        policy = getattr(getattr(self.model, "workspace", None), "factor_policy", None)
+        policy = model.factor_policy
         if policy == "every_iteration":
             return False  # factorised at the last iterate: one Newton step from convergence
-        stats = getattr(self.model, "stats", None)
-        if policy == "every_step" and stats is not None:
+        if policy == "every_step":
+            stats = model.stats
             recent = stats.factorizations == 1 and 1 <= stats.iterations <= _RECENT_ITERATIONS
             return not recent
         return True
@@ -217,14 +271,32 @@ class SimulationPredictor:
         gain: float,
         target_next: np.ndarray | None = None,
     ) -> AllocationResult:
-        """Allocate the model's increment for a P law towards ``target`` (eq. (13)).
+        """Allocate the model's increment for controller 1 run on itself towards ``target``.
 
-        v^s = −gain (ŷ − target) + (target_next − target), allocated with the model's own
-        Ĵ and actuator state. Does not apply it (see `advance`).
+        The open-loop law (Fig. 1): `controller1_allocation` with the model's ŷ as the
+        measurement, v^s = −gain (ŷ − target) + (target_next − target), allocated with the
+        model's own Ĵ and actuator state. Does not apply it (see `advance`).
         """
         st = self.state()
-        v = tracking_request(st.effector, target, gain, target_next)
-        return allocator.allocate(st.jacobian, v, st.actuator_state())
+        return controller1_allocation(
+            st.jacobian, st.effector, target, target_next, gain, allocator, st.actuator_state()
+        )
+
+    def allocate_following(
+        self,
+        allocator: Allocator,
+        measured: np.ndarray,
+        kps: float,
+        measured_next: np.ndarray | None = None,
+    ) -> AllocationResult:
+        """Allocate controller 2's increment, eq. (13): the model towards the robot's y_k.
+
+        `controller2_allocation` with the model's ŷ, Ĵ and actuator state. Does not apply it.
+        """
+        st = self.state()
+        return controller2_allocation(
+            st.jacobian, st.effector, measured, kps, measured_next, allocator, st.actuator_state()
+        )
 
     def pop_times(self) -> ModelTimes:
         """Return the model times accumulated since the last call, and start again from zero."""
@@ -238,11 +310,18 @@ class SimulationPredictor:
 _RECENT_ITERATIONS = 1
 
 
-def _takes_fresh(method: object) -> bool:
-    try:
-        return "fresh" in inspect.signature(method).parameters  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        return False
+#: The members of `ModelRobot`, named when a model lacks some.
+_MODEL_MEMBERS = (
+    "n_actuators",
+    "n_effector_dofs",
+    "reset",
+    "set_cable_displacement",
+    "effector_position",
+    "jacobian",
+    "compliance",
+    "cable_tension",
+    "cable_displacement",
+)
 
 
 def _finite(what: str, arr: np.ndarray) -> None:

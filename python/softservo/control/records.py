@@ -1,13 +1,100 @@
-"""What one control step did, for logs and plots."""
+"""What one control step did, for logs and plots.
+
+`StepOutcome` is what a controller's half-step returns to the step that assembles the
+record; `StepTimes` the step's timings; `StepRecord` the record. All three are frozen: a
+later stage (the loop's read and send times, the runner's pacing wait) makes a new record
+with `StepRecord.with_times` rather than changing one.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
 
 MODES = ("closed-loop", "open-loop", "hold")
+
+
+@dataclass(frozen=True)
+class StepOutcome:
+    """What the control law did in one step, beside the new commands.
+
+    Attributes
+    ----------
+    mode : str
+        "closed-loop", "open-loop" or "hold".
+    model_gain : float
+        kps (closed loop) or kpo (open loop) used.
+    kp : float
+        Controller 1's gain used (NaN when it did not run).
+    residual : float
+        ‖Ĵ Δδ − v‖ of the robot's allocation (m).
+    active_constraints : tuple of str
+        Allocation constraints active for the robot's increment.
+    allocation_seconds : float
+        Wall time of the allocations.
+    event : str
+        "lost" or "regained" on the step where the markers' state changed, else "".
+    """
+
+    mode: str
+    model_gain: float
+    kp: float = float("nan")
+    residual: float = 0.0
+    active_constraints: tuple[str, ...] = ()
+    allocation_seconds: float = 0.0
+    event: str = ""
+
+
+@dataclass(frozen=True)
+class StepTimes:
+    """Seconds spent in one step, by part; None where the part was not timed.
+
+    Read like a mapping (``times["control"]``); `to_dict` gives the timed parts only.
+
+    Attributes
+    ----------
+    control : float
+        The controller's whole step.
+    model_solve, jacobian, compliance : float
+        The model's equilibrium solves, Ĵ, and Waa with the tensions.
+    allocation : float
+        The allocations.
+    read, send, loop : float or None
+        The robot's read and send, and the whole loop period (`ServoLoop`).
+    wait : float or None
+        Waiting for the period to start (paced runs).
+
+    Examples
+    --------
+    >>> t = StepTimes(control=0.02, read=0.001)
+    >>> t["read"], sorted(t.to_dict())
+    (0.001, ['allocation', 'compliance', 'control', 'jacobian', 'model_solve', 'read'])
+    """
+
+    control: float = 0.0
+    model_solve: float = 0.0
+    jacobian: float = 0.0
+    compliance: float = 0.0
+    allocation: float = 0.0
+    read: float | None = None
+    send: float | None = None
+    loop: float | None = None
+    wait: float | None = None
+
+    def __getitem__(self, name: str) -> float:
+        value = getattr(self, name, None) if name in _TIME_NAMES else None
+        if value is None:
+            raise KeyError(f"no time {name!r} in this step (timed: {', '.join(self.to_dict())})")
+        return float(value)
+
+    def to_dict(self) -> dict[str, float]:
+        """The timed parts, as plain floats."""
+        return {k: float(v) for k, v in asdict(self).items() if v is not None}
+
+
+_TIME_NAMES = frozenset(f.name for f in fields(StepTimes))
 
 
 @dataclass(frozen=True)
@@ -50,9 +137,9 @@ class StepRecord:
         ‖Ĵ Δδ − v‖ of the robot's allocation (m): requested motion given up.
     active_constraints : tuple of str
         Allocation constraints active for the robot's increment.
-    times : dict
+    times : StepTimes
         Seconds: "control" (the whole step), "model_solve", "jacobian", "compliance",
-        "allocation".
+        "allocation"; the loop adds "read", "send", "loop" (`with_times`).
     """
 
     step: int
@@ -71,7 +158,11 @@ class StepRecord:
     model_gain: float
     residual: float = 0.0
     active_constraints: tuple[str, ...] = ()
-    times: dict[str, float] = field(default_factory=dict)
+    times: StepTimes = field(default_factory=StepTimes)
+
+    def with_times(self, **seconds: float) -> StepRecord:
+        """A copy of this record with more of its timings (e.g. ``read=...``)."""
+        return replace(self, times=replace(self.times, **seconds))
 
     @property
     def command(self) -> np.ndarray:
@@ -89,7 +180,7 @@ class StepRecord:
                 value = None
             elif isinstance(value, tuple):
                 value = list(value)
-            elif isinstance(value, dict):
-                value = dict(value)
+            elif isinstance(value, StepTimes):
+                value = value.to_dict()
             out[f.name] = value
         return out

@@ -172,7 +172,7 @@ def run_experiment(
                 if pacer is not None:
                     compute = record.times["read"] + record.times["control"]
                     extra["deadline_miss"] = pacer.finish(compute, record.times["loop"])
-                    record.times["wait"] = waited
+                    record = record.with_times(wait=waited)
                 extra["wall_time"] = time.perf_counter() - started
                 log.write(record, truth, tension, extra)
                 bar.advance(task)
