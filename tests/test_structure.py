@@ -174,3 +174,18 @@ def test_the_tracker_stands_apart(graph):
 def test_cycle_finder_finds_cycles():
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert _cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_contracts_are_cited_from_our_docs():
+    # The original design notes live outside the repository; what code relies on is in
+    # docs/contracts.md (and the pages it names), so nothing may cite the notes instead.
+    outside = ("DESIGN" + ".md", "STYLE" + ".md")
+    citing = [
+        str(path.relative_to(ROOT))
+        for folder in ("python", "tools", "tests", "docs", "scripts", "benchmarks")
+        for path in sorted((ROOT / folder).rglob("*"))
+        if path.suffix in {".py", ".md", ".toml"}
+        and any(name in path.read_text(encoding="utf-8") for name in outside)
+    ]
+    assert citing == []
+    assert (ROOT / "docs" / "contracts.md").is_file()
