@@ -37,6 +37,27 @@ from softservo.experiments.plant_factory import PlantUnavailableError, sensor_ov
 from softservo.experiments.spec import ALLOCATIONS, SENSORS, format_loss
 
 
+#: Longest run accepted (about 5.5 h at the Diamond's 50 Hz, a log of about 1.5 GB).
+MAX_STEPS = 1_000_000
+#: The gain options, and the controllers that use each one.
+GAIN_OPTIONS = {
+    "kp": ("closed-loop", "switched"),
+    "kps": ("closed-loop", "switched"),
+    "kpo": ("open-loop", "switched"),
+    "p": ("switched",),
+}
+
+
+def ignored_gains(args: argparse.Namespace) -> list[str]:
+    """Warnings for gain options given to a controller that does not use them."""
+    return [
+        f"--{name} has no effect on the {args.controller} controller (used by "
+        f"{' and '.join(users)})"
+        for name, users in GAIN_OPTIONS.items()
+        if getattr(args, name) is not None and args.controller not in users
+    ]
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Declare the options of ``softservo run``."""
     parser.add_argument("scene", help="built-in name (diamond) or a .toml scene file")
@@ -46,11 +67,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="closed-loop",
         help="control scheme (default closed-loop)",
     )
-    parser.add_argument("--steps", type=positive_int, default=700, help="control periods (700)")
-    parser.add_argument("--kp", type=positive_float, default=0.5, help="controller 1 gain (0.5)")
-    parser.add_argument("--kps", type=positive_float, default=0.5, help="controller 2 gain (0.5)")
-    parser.add_argument("--kpo", type=positive_float, default=0.5, help="open-loop gain (0.5)")
-    parser.add_argument("--p", type=positive_float, default=0.5, help="switch blend in (0, 1)")
+    parser.add_argument(
+        "--steps", type=positive_int, default=700, help=f"control periods (700, at most {MAX_STEPS})"
+    )
+    # Gains default to None so that one given to a controller that ignores it is reported.
+    parser.add_argument("--kp", type=positive_float, default=None, help="controller 1 gain (0.5)")
+    parser.add_argument("--kps", type=positive_float, default=None, help="controller 2 gain (0.5)")
+    parser.add_argument("--kpo", type=positive_float, default=None, help="open-loop gain (0.5)")
+    parser.add_argument("--p", type=positive_float, default=None, help="switch blend in (0, 1)")
     parser.add_argument(
         "--loss",
         default=None,
@@ -126,13 +150,16 @@ def spec_from_args(args: argparse.Namespace) -> ExperimentSpec:
         loss = PAPER_LOSS if args.controller == "switched" else ()
     else:
         loss = parse_loss(args.loss)
-    if not 0.0 < args.p < 1.0:
-        raise ValueError(f"--p must lie in the open interval (0, 1), got {args.p:g}")
+    if args.steps > MAX_STEPS:
+        raise ValueError(
+            f"--steps {args.steps} is more than {MAX_STEPS} (hours of robot time and a log of "
+            "gigabytes); split it into shorter runs"
+        )
+    gains = {name: getattr(args, name) for name in GAIN_OPTIONS if getattr(args, name) is not None}
+    if "p" in gains and not 0.0 < gains["p"] < 1.0:
+        raise ValueError(f"--p must lie in the open interval (0, 1), got {gains['p']:g}")
     config = ControllerConfig(
-        kp=args.kp,
-        kps=args.kps,
-        kpo=args.kpo,
-        p=args.p,
+        **gains,
         loss_mode=args.loss_mode,
         model_feedforward=args.model_feedforward,
     )
@@ -203,8 +230,20 @@ def summary_table(summary: dict) -> Table:
 
 def main(args: argparse.Namespace) -> int:
     """Run ``softservo run``."""
+    try:
+        return _main(args)
+    except Exception as exc:
+        if args.json:  # the JSON reader gets the error too, not just stderr
+            failure = {"scene": args.scene, "controller": args.controller, "steps": 0}
+            print_json({**failure, "error": str(exc)})
+        raise
+
+
+def _main(args: argparse.Namespace) -> int:
     with from_options():
         spec = spec_from_args(args)
+    for warning in ignored_gains(args):
+        print(f"softservo run: warning: {warning}", file=sys.stderr)
     scene = softservo.find_scene(args.scene)
     out = args.out if args.out is not None else Path("runs") / f"{scene.name}-{spec.controller}"
     try:
@@ -223,6 +262,12 @@ def main(args: argparse.Namespace) -> int:
     except PlantUnavailableError as exc:
         raise CliError(str(exc)) from None
     summary = result.summary
+    if summary.get("earlier_run_moved_to"):
+        print(
+            f"softservo run: {out} held an earlier run: it is kept in "
+            f"{summary['earlier_run_moved_to']}",
+            file=sys.stderr,
+        )
     if args.json:
         print_json(summary)
     else:
@@ -231,7 +276,12 @@ def main(args: argparse.Namespace) -> int:
         for path in result.figures:
             console.print(f"  {path}")
     if result.interrupted:
-        print(f"softservo run: interrupted after {summary['steps']} steps", file=sys.stderr)
+        by = summary.get("stopped_by") or "interrupt"
+        print(
+            f"softservo run: stopped by {by} after {summary['steps']} steps; "
+            f"log and summary kept in {result.folder}",
+            file=sys.stderr,
+        )
         return 130
     if result.error:
         print(f"softservo run: failed: {result.error}", file=sys.stderr)

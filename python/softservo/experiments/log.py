@@ -2,8 +2,8 @@
 
 A run folder holds ``run.json`` (settings, scene, trajectory; written first),
 ``steps.jsonl`` (one line per step, appended and flushed after every step, so an
-interrupted run keeps every finished step) and ``summary.json`` (the metrics; written at
-the end, also after an interruption). Lengths in m, tensions in N, times in s; a missing
+interrupted run keeps every finished step) and ``summary.json`` (the metrics; written
+after the last step and before the figures, also after an interruption or a failure). Lengths in m, tensions in N, times in s; a missing
 value (the measurement while the markers are lost) is ``null``.
 
 `RunLog.read` loads a folder back into arrays for the metrics and the plots; a last line
@@ -20,6 +20,7 @@ from typing import IO, Any
 import numpy as np
 
 from softservo.control import StepRecord
+from softservo.experiments.run_folder import write_json_atomically
 
 STEPS_FILE = "steps.jsonl"
 RUN_FILE = "run.json"
@@ -65,10 +66,8 @@ def check_writable(folder: str | Path) -> Path:
 
 
 def write_summary(folder: str | Path, summary: dict[str, Any]) -> Path:
-    """Write a run folder's ``summary.json``."""
-    path = Path(folder) / SUMMARY_FILE
-    path.write_text(json.dumps(summary, indent=2) + "\n")
-    return path
+    """Write a run folder's ``summary.json`` whole (a temporary file renamed over it)."""
+    return write_json_atomically(Path(folder) / SUMMARY_FILE, summary)
 
 
 class StepLog:

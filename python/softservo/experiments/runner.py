@@ -30,12 +30,14 @@ from softservo.control import (
 from softservo.control.predictor import ModelRobot
 from softservo.experiments import plant_factory
 from softservo.experiments.circle import CircleChoice, default_circle
-from softservo.experiments.log import RunLog, StepLog, check_writable, write_summary
+from softservo.experiments.log import RunLog, StepLog, write_summary
 from softservo.experiments.metrics import summarise
 from softservo.experiments.realtime import Pacer
+from softservo.experiments.run_folder import RunFolder
 from softservo.experiments.spec import ExperimentSpec, format_loss
+from softservo.experiments.stop_signals import StopSignals
 from softservo.interface import RobotInterface
-from softservo.scene import Scene
+from softservo.scene import Scene, check_servo_scene
 
 #: Smallest model tension the constrained allocation keeps (N).
 QP_MIN_TENSION = 0.05
@@ -128,8 +130,28 @@ def run_experiment(
         Also when interrupted (``interrupted=True``) or failed (``error``): every step
         done is in the log and the summary covers it.
     """
-    folder = check_writable(out)
     scene_obj = resolve_scene(scene)
+    with RunFolder(out) as claim, StopSignals() as signals:
+        return _run_in_folder(
+            spec, scene_obj, claim, signals, model, plant, trajectory, progress, plots, console
+        )
+
+
+def _run_in_folder(
+    spec: ExperimentSpec,
+    scene_obj: Scene,
+    claim: RunFolder,
+    signals: StopSignals,
+    model: ModelRobot | None,
+    plant: RobotInterface | None,
+    trajectory: CircleChoice | None,
+    progress: bool,
+    plots: bool,
+    console: Console | None,
+) -> ExperimentResult:
+    """`run_experiment` once the folder is claimed and the stop signals are handled."""
+    folder = claim.path
+    check_servo_scene(scene_obj)
     if model is None:
         model = softservo.Robot(scene_obj)
     choice = trajectory if trajectory is not None else default_circle(model, spec.trajectory)
@@ -158,6 +180,7 @@ def run_experiment(
     }
     pacer = Pacer(spec.realtime_hz) if spec.realtime_hz is not None else None
     interrupted, error = False, ""
+    claim.keep_earlier_run()
     started = time.perf_counter()
     with StepLog(folder, metadata) as log, _progress(progress, console) as bar:
         task = bar.add_task(f"{spec.controller} on {scene_obj.name}", total=spec.steps)
@@ -174,15 +197,61 @@ def run_experiment(
                     extra["deadline_miss"] = pacer.finish(compute, record.times["loop"])
                     record = record.with_times(wait=waited)
                 extra["wall_time"] = time.perf_counter() - started
-                log.write(record, truth, tension, extra)
+                with signals.deferred():  # a step's line is written whole
+                    log.write(record, truth, tension, extra)
                 bar.advance(task)
         except KeyboardInterrupt:
             interrupted = True
         except (softservo.FemError, ValueError, ArithmeticError) as exc:
             error = f"step {loop.k}: {exc}"
         n_done = log.n_written
+    settings = {
+        "scene": scene_obj.name,
+        "controller": spec.controller,
+        "sensor": spec.sensor,
+        "loss": format_loss(spec.loss),
+        "kp": spec.config.kp,
+        "kps": spec.config.kps,
+        "kpo": spec.config.kpo,
+        "p": spec.config.p,
+        "loss_mode": spec.config.loss_mode,
+        "model_feedforward": spec.config.model_feedforward,
+        "allocation": spec.allocation,
+        "circle": choice.to_dict(),
+        "wall_time_s": time.perf_counter() - started,
+        "interrupted": interrupted,
+        "stopped_by": signals.received,
+        "error": error or (None if n_done else "the run stopped before its first step"),
+        "out": str(folder),
+        "earlier_run_moved_to": str(claim.archived) if claim.archived else None,
+        "figures": [],
+    }
+    with signals.deferred():  # a second Ctrl-C waits until the summary is on disk
+        summary, run_log = _summary(folder, spec, n_done)
+        summary.update(settings)
+        if pacer is not None:
+            summary["realtime"] = pacer.summary()
+        write_summary(folder, summary)
+    figures: list[Path] = []
+    if plots and run_log is not None:
+        try:
+            from softservo.plots import write_run_figures
+
+            figures = write_run_figures(run_log, folder, summary)
+        except KeyboardInterrupt:
+            interrupted = summary["interrupted"] = True
+            summary["stopped_by"] = signals.received
+            summary["figures_note"] = "interrupted while drawing the figures"
+        summary["figures"] = [str(p) for p in figures]
+        with signals.deferred():
+            write_summary(folder, summary)
+    return ExperimentResult(folder, summary, figures, run_log, interrupted, summary["error"] or "")
+
+
+def _summary(folder: Path, spec: ExperimentSpec, n_done: int) -> tuple[dict[str, Any], RunLog | None]:
+    """The metrics of the steps logged (just ``steps: 0`` when there are none)."""
     if n_done == 0:
-        raise RuntimeError(error or "the run stopped before its first step")
+        return {"steps": 0}, None
     run_log = RunLog.read(folder)
     start = spec.metric_start
     note = None
@@ -192,36 +261,7 @@ def run_experiment(
     summary = summarise(run_log, start, spec.controller == "switched")
     if note:
         summary["metric_note"] = note
-    summary.update(
-        {
-            "scene": scene_obj.name,
-            "controller": spec.controller,
-            "sensor": spec.sensor,
-            "loss": format_loss(spec.loss),
-            "kp": spec.config.kp,
-            "kps": spec.config.kps,
-            "kpo": spec.config.kpo,
-            "p": spec.config.p,
-            "loss_mode": spec.config.loss_mode,
-            "model_feedforward": spec.config.model_feedforward,
-            "allocation": spec.allocation,
-            "circle": choice.to_dict(),
-            "wall_time_s": time.perf_counter() - started,
-            "interrupted": interrupted,
-            "error": error or None,
-            "out": str(folder),
-        }
-    )
-    if pacer is not None:
-        summary["realtime"] = pacer.summary()
-    figures: list[Path] = []
-    if plots:
-        from softservo.plots import write_run_figures
-
-        figures = write_run_figures(run_log, folder, summary)
-    summary["figures"] = [str(p) for p in figures]
-    write_summary(folder, summary)
-    return ExperimentResult(folder, summary, figures, run_log, interrupted, error)
+    return summary, run_log
 
 
 def _progress(enabled: bool, console: Console | None) -> Progress:
