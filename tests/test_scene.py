@@ -163,7 +163,7 @@ def test_zero_volume_element_in_a_mesh_file_is_named(box_scene, tmp_path):
     points, tets = box_mesh((8, 2, 2), (40.0, 10.0, 10.0))
     tets[3] = [0, 1, 3, 4]  # 0,1 along z; 3,4 along y: coplanar x = 0 face
     meshio.write(tmp_path / "flat.vtu", meshio.Mesh(points, [("tetra", tets)]))
-    with pytest.raises(SceneError, match=r"box.toml: element 3 \(nodes .*\) has zero volume"):
+    with pytest.raises(SceneError, match=r"box.toml:5: element 3 \(nodes .*\) has zero volume"):
         softservo.load_scene(box_scene(BOX_SCENE.replace("{mesh}", "flat.vtu")))
 
 
@@ -203,3 +203,34 @@ def test_finer_sofa_meshes_run_in_the_sofa_scene(sofa_scene, shared_dir):
     assert robot.n_elements == 33719
     robot.set_cable_displacement(np.array([0.003, 0.0, 0.003, 0.0]))
     assert np.all(robot.cable_tension()[[0, 2]] > 0)
+
+
+SECOND_CABLE = (
+    '\n[[cable]]\nname = "top"\npull_point = [0.0, 5.0, 0.0]\nattach = [[40.0, 5.0, 0.0]]\n'
+)
+SECOND_EFFECTOR = '\n[[effector]]\nname = "tip"\npoint = [40.0, 5.0, 0.0]\n'
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "where", "message"),
+    [
+        ("poisson_ratio = 0.3", "poisson_ratio = 0.5", "box.toml:9:", "poisson_ratio must be in (-1, 0.5), got 0.5"),
+        ("poisson_ratio = 0.3", "poisson_ratio = -1.5", "box.toml:9:", "poisson_ratio must be in (-1, 0.5)"),
+        ("density = 1000.0", "total_mass = 0.0", "box.toml:10:", "total_mass must be > 0, got 0 (for a robot without weight"),
+        ("density = 1000.0", "total_mass = -0.2", "box.toml:10:", "total_mass must be > 0, got -0.2"),
+        ("density = 1000.0", "density = -5.0", "box.toml:10:", "density must be > 0, got -5"),
+        ("max_displacement = 5.0\n", "max_displacement = 5.0\n" + SECOND_CABLE, "box.toml:30:", "[cable] #1 name 'top' is already the name of [cable] #0"),
+        ("[[cable]]", SECOND_EFFECTOR.strip() + "\n\n[[cable]]", "box.toml:24:", "[effector] #1 name 'tip' is already the name of [effector] #0"),
+        ('name = "top"', 'name = ""', "box.toml:24:", "[cable] #0 name is empty"),
+        ("[[40.0, 5.0, 10.0]]", "[[400.0, 5.0, 10.0]]", "box.toml:26:", "attachment point 0"),
+        ("point = [40.0, 5.0, 5.0]", "point = [400.0, 5.0, 5.0]", "box.toml:21:", "effector 0 'tip'"),
+        ("box_max = [0.5, 11.0, 11.0]", "box_max = [-0.5, 11.0, 11.0]", "box.toml:15:", "[fixed] selects no node"),
+        ("box_min = [-1.0, -1.0, -1.0]\nbox_max = [0.5, 11.0, 11.0]", "nodes = [5000]", "box.toml:15:", "[fixed] node 5000 does not exist"),
+    ],
+)  # fmt: skip
+def test_every_scene_error_names_its_line(box_scene, old, new, where, message):
+    assert old in BOX_SCENE
+    with pytest.raises(SceneError) as exc:
+        softservo.load_scene(box_scene(BOX_SCENE.replace(old, new)))
+    text = str(exc.value)
+    assert where in text and message in text, text

@@ -7,6 +7,7 @@ world frame; `build_model` turns a scene into the C++ model.
 
 from __future__ import annotations
 
+import re
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -120,12 +121,28 @@ def _read_material(t: TableReader) -> dict[str, Any]:
     law = t.string("law", "corotational", choices=LAWS)
     if t.has("total_mass") == t.has("density"):
         raise t.error(None, "[material] needs exactly one of total_mass (kg) or density (kg/m^3)")
+    nu = t.number("poisson_ratio")
+    if not -1.0 < nu < 0.5:
+        raise t.error(
+            "poisson_ratio",
+            f"[material] poisson_ratio must be in (-1, 0.5), got {nu:g} (0.5 is "
+            "incompressible, which this displacement formulation cannot model)",
+        )
+    # A massless robot would ignore [gravity] without a word: refuse it instead.
+    mass_key = "total_mass" if t.has("total_mass") else "density"
+    mass = t.number(mass_key)
+    if not mass > 0:
+        raise t.error(
+            mass_key,
+            f"[material] {mass_key} must be > 0, got {mass:g} (for a robot without weight "
+            "set [gravity] acceleration = [0, 0, 0])",
+        )
     return {
         "law": law,
         "young_modulus": t.number("young_modulus", positive=True),
-        "poisson_ratio": t.number("poisson_ratio"),
-        "total_mass": t.number("total_mass") if t.has("total_mass") else float("nan"),
-        "density": t.number("density") if t.has("density") else float("nan"),
+        "poisson_ratio": nu,
+        "total_mass": mass if mass_key == "total_mass" else float("nan"),
+        "density": mass if mass_key == "density" else float("nan"),
     }
 
 
@@ -152,10 +169,15 @@ def _read_cables(raw: Any, source: SourceText, scale: float) -> tuple[CableSpec,
     for i, table in enumerate(raw):
         t = TableReader(table, "cable", source, index=i)
         t.reject_unknown(("name", "pull_point", "attach", "max_displacement"))
-        max_disp = t.number("max_displacement", float("inf"), positive=True) * scale
+        max_disp = (
+            t.number("max_displacement", positive=True) * scale
+            if t.has("max_displacement")
+            else float("inf")  # no limit (a default of inf would fail the finiteness check)
+        )
+        name = _unique_name(t, [c.name for c in cables])
         cables.append(
             CableSpec(
-                name=t.string("name"),
+                name=name,
                 pull_point=t.vector("pull_point") * scale,
                 attach=t.points("attach") * scale,
                 max_displacement=max_disp,
@@ -171,8 +193,22 @@ def _read_effectors(raw: Any, source: SourceText, scale: float) -> tuple[Effecto
     for i, table in enumerate(raw):
         t = TableReader(table, "effector", source, index=i)
         t.reject_unknown(("name", "point"))
-        out.append(EffectorSpec(name=t.string("name"), point=t.vector("point") * scale))
+        name = _unique_name(t, [e.name for e in out])
+        out.append(EffectorSpec(name=name, point=t.vector("point") * scale))
     return tuple(out)
+
+
+def _unique_name(t: TableReader, taken: list[str]) -> str:
+    """The table's ``name``: not empty, and not one an earlier table of the array took."""
+    name = t.string("name")
+    if not name.strip():
+        raise t.error("name", f"{t.label('name')} is empty")
+    if name in taken:
+        first = taken.index(name)
+        raise t.error(
+            "name", f"{t.label('name')} {name!r} is already the name of [{t.where}] #{first}"
+        )
+    return name
 
 
 def _read_solver(t: TableReader | None) -> dict[str, Any]:
@@ -285,12 +321,14 @@ def fixed_node_indices(scene: Scene, points: np.ndarray) -> np.ndarray:
     nodes = np.unique(np.concatenate(selected))
     if len(nodes) and nodes.max() >= len(points):
         raise SceneError(
-            f"{scene.path}: [fixed] node {int(nodes.max())} does not exist "
+            f"{_model_error_location(scene, 'fixed node')}: [fixed] node {int(nodes.max())} "
+            "does not exist "
             f"(the mesh has {len(points)} nodes)"
         )
     if len(nodes) == 0:
         raise SceneError(
-            f"{scene.path}: [fixed] selects no node of mesh {scene.mesh_file} "
+            f"{_model_error_location(scene, 'no fixed nodes')}: [fixed] selects no node of mesh "
+            f"{scene.mesh_file} "
             "(the robot would move as a rigid body)"
         )
     return nodes
@@ -308,7 +346,7 @@ def build_model(scene: Scene) -> _fem.Model:
     try:
         mesh = scene.load_mesh()
     except MeshError as err:
-        raise SceneError(f"{scene.path}: {err}") from None
+        raise SceneError(f"{_model_error_location(scene, 'the mesh')}: {err}") from None
     fixed = fixed_node_indices(scene, mesh.points)
     try:
         return _fem.Model(
@@ -326,4 +364,56 @@ def build_model(scene: Scene) -> _fem.Model:
             embed_tolerance=scene.embed_tolerance,
         )
     except _fem.InputError as err:
-        raise SceneError(f"{scene.path}: {err}") from None
+        raise SceneError(f"{_model_error_location(scene, str(err))}: {err}") from None
+
+
+_MODEL_ERROR_KEYS = (
+    (re.compile(r"^cable (\d+)\b.*attachment point"), "cable", "attach"),
+    (re.compile(r"^cable (\d+)\b.*pull_point"), "cable", "pull_point"),
+    (re.compile(r"^cable (\d+)\b.*max_displacement"), "cable", "max_displacement"),
+    (re.compile(r"^cable (\d+)\b"), "cable", None),
+    (re.compile(r"^effector (\d+)\b"), "effector", "point"),
+    (re.compile(r"^(?:fixed node|no fixed nodes|every node is fixed)()"), "fixed", None),
+    (re.compile(r"^(?:young_modulus|poisson_ratio|density|total_mass)()"), "material", None),
+    (re.compile(r"^gravity()"), "gravity", "acceleration"),
+    (re.compile(r"^(?:the mesh|element|node)()"), "mesh", "file"),
+)
+
+
+def _model_error_location(scene: Scene, message: str) -> str:
+    """``file:line`` of the table a model error is about, when the scene file says it."""
+    if scene.path is None:
+        return "scene"
+    try:
+        source = SourceText(scene.path, scene.path.read_text(encoding="utf-8"))
+    except OSError:
+        return str(scene.path)
+    for pattern, table, key in _MODEL_ERROR_KEYS:
+        m = pattern.match(message)
+        if m:
+            index = int(m.group(1)) if m.group(1) else None
+            line = source.line_of(table, key, index) or source.line_of(table, None, index)
+            if line:
+                return f"{scene.path}:{line}"
+    return str(scene.path)
+
+
+def check_servo_scene(scene: Scene) -> None:
+    """Refuse a scene a servo loop cannot run on: one without cables or without effectors.
+
+    Raises
+    ------
+    SceneError
+        Naming the scene file and what it lacks.
+    """
+    missing = []
+    if not scene.cables:
+        missing.append("no [[cable]] (nothing to pull)")
+    if not scene.effectors:
+        missing.append("no [[effector]] (no point to steer)")
+    if missing:
+        where = scene.path if scene.path is not None else f"scene {scene.name!r}"
+        raise SceneError(
+            f"{where}: has {' and '.join(missing)}; a servo run needs at least one cable and "
+            "one effector"
+        )

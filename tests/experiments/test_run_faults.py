@@ -45,11 +45,12 @@ def start_run(scene_path: Path, out: Path, *extra: str) -> subprocess.Popen:
 
 
 def wait_for_steps(folder: Path, n: int, proc: subprocess.Popen, timeout: float = 120) -> None:
-    """Wait until the run in ``folder`` has logged at least ``n`` steps."""
+    """Wait until the run going on in ``folder`` (no summary yet) has logged ``n`` steps."""
     deadline = time.monotonic() + timeout
     path = folder / STEPS_FILE
     while time.monotonic() < deadline:
-        if path.is_file() and path.read_text().count("\n") >= n:
+        running = path.is_file() and not (folder / SUMMARY_FILE).exists()
+        if running and path.read_text().count("\n") >= n:
             return
         if proc.poll() is not None:
             raise AssertionError(f"the run ended early: {proc.communicate()}")

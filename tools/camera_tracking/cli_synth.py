@@ -10,7 +10,16 @@ import cv2
 import numpy as np
 
 from . import trajectories as traj
-from .boards import parse_grid
+from .arguments import (
+    MAX_IMAGE_SIDE,
+    MIN_IMAGE_SIDE,
+    frame_rate,
+    image_size,
+    integer,
+    number,
+    positive,
+    staged_folder,
+)
 from .cli_common import console, emit, options, parse_floats, parse_points, progress_bar
 from .csv_format import PositionsWriter, read_positions
 from .errors import UsageError
@@ -26,14 +35,19 @@ TRAJECTORIES = ("static", "circle", "random", "wand", "lframe")
 def _synth_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="folder to write (one sub-folder per camera)")
     p.add_argument("--rig", help="calibration file to render for (default: a ring of cameras)")
-    p.add_argument("--cameras", type=int, default=4, help="cameras in the ring")
-    p.add_argument("--distance", type=float, default=0.75, help="camera distance to the target (m)")
+    p.add_argument("--cameras", type=integer(minimum=1), default=4, help="cameras in the ring")
+    p.add_argument("--distance", type=positive, default=0.75, help="camera distance to target (m)")
     p.add_argument("--elevation", type=float, default=30.0, help="camera elevation (degrees)")
     p.add_argument("--target", default="0,0,0.1", help="point the ring looks at (m)")
-    p.add_argument("--size", default="640x480", help="image size WxH (px)")
-    p.add_argument("--focal", type=float, default=800.0, help="focal length (px)")
-    p.add_argument("--frames", type=int, default=100, help="frame sets to render")
-    p.add_argument("--fps", type=float, default=100.0, help="frame rate (time stamps)")
+    p.add_argument(
+        "--size",
+        type=image_size,
+        default=(640, 480),
+        help=f"image size WxH (px, {MIN_IMAGE_SIDE} to {MAX_IMAGE_SIDE} a side)",
+    )
+    p.add_argument("--focal", type=positive, default=800.0, help="focal length (px)")
+    p.add_argument("--frames", type=integer(minimum=1), default=100, help="frame sets to render")
+    p.add_argument("--fps", type=frame_rate, default=100.0, help="frame rate (time stamps)")
     p.add_argument(
         "--trajectory", choices=TRAJECTORIES, default="circle", help="built-in marker motion"
     )
@@ -57,8 +71,8 @@ def _synth_args(p: argparse.ArgumentParser) -> None:
         metavar="CAMERA:X,Y[:R[:PEAK[:ELONG[:ANGLE]]]]",
         help="a fixed reflection in a camera; repeat",
     )
-    p.add_argument("--marker-radius", type=float, default=0.003, help="marker radius (m)")
-    p.add_argument("--blur", type=float, default=0.7, help="optical blur sigma (px)")
+    p.add_argument("--marker-radius", type=positive, default=0.003, help="marker radius (m)")
+    p.add_argument("--blur", type=number(minimum=0.0), default=0.7, help="optical blur (px)")
     p.add_argument("--no-noise", action="store_true", help="render without noise")
     p.add_argument("--seed", type=int, default=0, help="noise seed")
 
@@ -69,9 +83,12 @@ def parse_occlusion(text: str) -> tuple[str, int, int, int]:
     try:
         cam, marker, span = parts
         start, stop = (int(v) for v in span.split("-"))
-        return cam, int(marker), start, stop
+        index = int(marker)
     except ValueError:
         raise UsageError(f"--occlude must look like cam_1:0:10-20, got {text!r}") from None
+    if not 0 <= start < stop:
+        raise UsageError(f"--occlude {text}: frames START-STOP need 0 <= START < STOP")
+    return cam, index, start, stop
 
 
 def parse_stray(text: str) -> StrayReflection:
@@ -124,7 +141,7 @@ def _synth_run(args: argparse.Namespace) -> int:
                 distance=args.distance,
                 elevation_deg=args.elevation,
                 target=parse_points(args.target, "--target")[0],
-                image_size=parse_grid(args.size, "--size"),
+                image_size=args.size,
                 focal_px=args.focal,
             )
         settings = RenderSettings(
@@ -137,10 +154,41 @@ def _synth_run(args: argparse.Namespace) -> int:
             synth, trajectory, args.fps, [parse_occlusion(o) for o in args.occlude]
         )
     out = Path(args.out)
-    for cam in rig:
-        (out / cam.name).mkdir(parents=True, exist_ok=True)
-    rig_path = rig.save(out / "rig.toml")
     names = [f"m{i}" for i in range(trajectory.shape[1])]
+    # Rendered beside --out and moved in whole: a failed render leaves nothing behind.
+    with staged_folder(out) as stage:
+        for cam in rig:
+            (stage / cam.name).mkdir()
+        rig.save(stage / "rig.toml")
+        _render(source, synth, trajectory, names, stage)
+    rig_path = out / "rig.toml"
+    summary: dict[str, Any] = {
+        "out": str(out),
+        "rig": str(rig_path),
+        "ground_truth": str(out / "ground_truth.csv"),
+        "cameras": list(rig.names),
+        "frames": source.length,
+        "markers": names,
+    }
+    emit(
+        args,
+        summary,
+        lambda: console.print(
+            f"rendered {source.length} frame sets of {len(rig)} cameras to {out} "
+            f"(rig {rig_path.name}, ground_truth.csv)"
+        ),
+    )
+    return 0
+
+
+def _render(
+    source: SyntheticSource,
+    synth: SyntheticRig,
+    trajectory: np.ndarray,
+    names: list[str],
+    out: Path,
+) -> None:
+    """Write every frame set's images and the ground truth into ``out``."""
     with (
         PositionsWriter(out / "ground_truth.csv") as truth,
         progress_bar("rendering", source.length) as advance,
@@ -160,23 +208,6 @@ def _synth_run(args: argparse.Namespace) -> int:
                 ],
             )
             advance()
-    summary: dict[str, Any] = {
-        "out": str(out),
-        "rig": str(rig_path),
-        "ground_truth": str(out / "ground_truth.csv"),
-        "cameras": list(rig.names),
-        "frames": source.length,
-        "markers": names,
-    }
-    emit(
-        args,
-        summary,
-        lambda: console.print(
-            f"rendered {source.length} frame sets of {len(rig)} cameras to {out} "
-            f"(rig {rig_path.name}, ground_truth.csv)"
-        ),
-    )
-    return 0
 
 
 COMMANDS = {

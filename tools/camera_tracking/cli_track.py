@@ -3,20 +3,22 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import time as _time
 from typing import Any
 
 import numpy as np
 from rich.table import Table
 
+from .arguments import GREY_MAX, frame_rate, grey_threshold, integer, positive, staged_file
 from .boards import read_grey
-from .cli_common import console, emit, name_value, options, parse_points, progress_bar
-from .csv_format import PositionsWriter, read_positions
+from .cli_common import PROG, console, emit, name_value, options, parse_points, progress_bar
+from .csv_format import PositionsTable, PositionsWriter, read_positions
 from .detection import DetectorSettings
 from .errors import UsageError
 from .pipeline import Tracker
 from .rig import Rig
-from .sources import FrameSetReader, open_source
+from .sources import FrameSetReader, FrameSource, open_source
 
 
 def _track_args(p: argparse.ArgumentParser) -> None:
@@ -26,12 +28,23 @@ def _track_args(p: argparse.ArgumentParser) -> None:
         action="append",
         required=True,
         metavar="NAME=PATH",
-        help="frames of camera NAME: folder, video, camera index or URL; repeat",
+        help="frames of camera NAME: folder, video, camera index or URL; repeat (two or more)",
     )
     p.add_argument("--out", default="positions.csv", help="positions CSV to write")
     p.add_argument("--markers", help="marker count, or comma-separated names (default: any)")
     p.add_argument("--initial", help="starting positions x,y,z;... (m) for the named markers")
-    p.add_argument("--threshold", type=float, default=40.0, help="marker grey-level threshold")
+    p.add_argument(
+        "--truth",
+        metavar="CSV",
+        help="ground truth (synth's ground_truth.csv): its marker names and first positions, "
+        "and the 3-D error against it",
+    )
+    p.add_argument(
+        "--threshold",
+        type=grey_threshold,
+        default=40.0,
+        help=f"marker grey-level threshold, 0 to {GREY_MAX} (40)",
+    )
     p.add_argument(
         "--mask",
         action="append",
@@ -39,9 +52,9 @@ def _track_args(p: argparse.ArgumentParser) -> None:
         metavar="NAME=IMAGE",
         help="image whose bright pixels camera NAME ignores; repeat",
     )
-    p.add_argument("--tolerance", type=float, default=2.0, help="matching tolerance (px)")
-    p.add_argument("--fps", type=float, default=100.0, help="frame rate of image folders")
-    p.add_argument("--max-frames", type=int, help="stop after this many frame sets")
+    p.add_argument("--tolerance", type=positive, default=2.0, help="matching tolerance (px)")
+    p.add_argument("--fps", type=frame_rate, default=100.0, help="frame rate of image folders")
+    p.add_argument("--max-frames", type=integer(minimum=1), help="stop after this many frame sets")
     p.add_argument(
         "--publish", metavar="ADDRESS", help="stream frames over ZeroMQ, e.g. tcp://127.0.0.1:5555"
     )
@@ -51,12 +64,80 @@ def _track_args(p: argparse.ArgumentParser) -> None:
 def _markers(text: str | None) -> int | list[str] | None:
     if text is None:
         return None
-    if text.strip().isdigit():
-        return int(text)
-    names = [t.strip() for t in text.split(",") if t.strip()]
-    if not names:
-        raise UsageError("--markers needs a count or names")
-    return names
+    try:
+        count = int(text)
+    except ValueError:
+        names = [t.strip() for t in text.split(",") if t.strip()]
+        if not names:
+            raise UsageError("--markers needs a count or names") from None
+        return names
+    if count < 1:
+        raise UsageError(f"--markers must be a count >= 1 or comma-separated names, got {text}")
+    return count
+
+
+def _identities(
+    args: argparse.Namespace, truth: PositionsTable | None
+) -> tuple[int | list[str] | None, np.ndarray | None]:
+    """Marker names and starting positions: from the options, else from the ground truth.
+
+    With starting positions but no names the markers are ``m0``, ``m1``... in the order of
+    the positions, as ``synth`` names them, so both name the same marker alike.
+    """
+    markers = _markers(args.markers)
+    initial = parse_points(args.initial, "--initial") if args.initial else None
+    if truth is not None:
+        if markers is None:
+            markers = truth.markers
+        if initial is None and isinstance(markers, list):
+            first = [truth.trajectory(m)[:1] for m in markers if m in truth.markers]
+            if len(first) != len(markers) or not all(len(f) for f in first):
+                raise UsageError(f"--truth {args.truth} lacks some of --markers {args.markers}")
+            initial = np.concatenate(first)
+            if not np.isfinite(initial).all():
+                initial = None  # a marker not seen at the start: identities by position
+    if initial is not None:
+        if markers is None:
+            markers = len(initial)
+        count = markers if isinstance(markers, int) else len(markers)
+        if count != len(initial):
+            raise UsageError(
+                f"--initial gives {len(initial)} positions for {count} markers (--markers)"
+            )
+    return markers, initial
+
+
+def _open_sources(args: argparse.Namespace, rig: Rig) -> dict[str, FrameSource]:
+    names = []
+    for spec in args.source:
+        name, _ = name_value(spec, "--source")
+        if name not in rig:
+            raise UsageError(
+                f"--source names unknown camera {name!r} (cameras in {args.calibration}: "
+                f"{', '.join(rig.names)})"
+            )
+        names.append(name)
+    if len(set(names)) < 2:
+        raise UsageError(
+            f"--source: triangulation needs at least two cameras, got {', '.join(names)} "
+            f"(cameras in {args.calibration}: {', '.join(rig.names)})"
+        )
+    sources = {}
+    for spec in args.source:
+        name, path = name_value(spec, "--source")
+        sources[name] = open_source(path, name, args.fps)
+    return sources
+
+
+def check_image_sizes(rig: Rig, images: dict[str, np.ndarray], calibration: str) -> None:
+    """Refuse images whose size is not the one their camera was calibrated at."""
+    for name, image in images.items():
+        width, height = rig[name].size
+        if image.shape[:2] != (height, width):
+            raise UsageError(
+                f"camera {name}: images are {image.shape[1]}x{image.shape[0]} px but "
+                f"{calibration} calibrates it at {width}x{height} px"
+            )
 
 
 def _track_run(args: argparse.Namespace) -> int:
@@ -67,18 +148,10 @@ def _track_run(args: argparse.Namespace) -> int:
         with options():
             rig[name]
         masks[name] = read_grey(path) > 0
-    sources = {}
-    for spec in args.source:
-        name, path = name_value(spec, "--source")
-        if name not in rig:
-            raise UsageError(
-                f"--source names unknown camera {name!r} (cameras in {args.calibration}: "
-                f"{', '.join(rig.names)})"
-            )
-        sources[name] = open_source(path, name, args.fps)
+    truth = read_positions(args.truth) if args.truth else None
+    markers, initial = _identities(args, truth)
+    sources = _open_sources(args, rig)
     reader = FrameSetReader(sources, rig)
-    markers = _markers(args.markers)
-    initial = parse_points(args.initial, "--initial") if args.initial else None
     with options():
         tracker = Tracker(
             rig.subset(list(sources)),
@@ -95,25 +168,40 @@ def _track_run(args: argparse.Namespace) -> int:
         with options():
             publisher = MarkerPublisher(args.publish)
     n_frames, reproj, valid_counts, rows = 0, [], {}, 0
+    interrupted = False
     started = _time.perf_counter()
     try:
-        with PositionsWriter(args.out) as out, progress_bar("tracking", reader.length) as advance:
-            for index, stamp, images in reader:
-                if args.max_frames is not None and index >= args.max_frames:
-                    break
-                result = tracker.process(images, stamp)
-                out.write(result.frame, result.time, result.markers)
-                if publisher is not None:
-                    publisher.publish(result)
-                for m in result.markers:
-                    valid_counts.setdefault(m.name, [0, 0])
-                    valid_counts[m.name][0] += int(m.valid)
-                    valid_counts[m.name][1] += 1
-                    if m.valid:
-                        reproj.append(m.reproj_px)
-                    rows += 1
-                n_frames += 1
-                advance()
+        with staged_file(args.out) as staged:
+            with PositionsWriter(staged) as out, progress_bar("tracking", reader.length) as advance:
+                try:
+                    for index, stamp, images in reader:
+                        if args.max_frames is not None and index >= args.max_frames:
+                            break
+                        if index == 0:
+                            check_image_sizes(rig, images, args.calibration)
+                        result = tracker.process(images, stamp)
+                        out.write(result.frame, result.time, result.markers)
+                        if publisher is not None:
+                            publisher.publish(result)
+                        for m in result.markers:
+                            valid_counts.setdefault(m.name, [0, 0])
+                            valid_counts[m.name][0] += int(m.valid)
+                            valid_counts[m.name][1] += 1
+                            if m.valid:
+                                reproj.append(m.reproj_px)
+                            rows += 1
+                        n_frames += 1
+                        advance()
+                except KeyboardInterrupt:
+                    interrupted = True  # a live capture stops this way: keep what was tracked
+            if n_frames == 0:
+                raise UsageError(f"no frame set tracked: nothing written to {args.out}")
+            tracked = read_positions(staged)
+            if args.plot:
+                from .plots import plot_tracking
+
+                with staged_file(args.plot) as plot_path:
+                    plot_tracking(tracked, plot_path)
     finally:
         reader.close()
         if publisher is not None:
@@ -131,19 +219,29 @@ def _track_run(args: argparse.Namespace) -> int:
         ],
         "frames_per_second": n_frames / elapsed if elapsed > 0 else None,
         "out": str(args.out),
+        "interrupted": interrupted,
     }
     if args.plot:
-        from .plots import plot_tracking
-
-        summary["plot"] = str(plot_tracking(read_positions(args.out), args.plot))
+        summary["plot"] = str(args.plot)
+    errors = error_against_truth(tracked, truth) if truth is not None else {}
+    if truth is not None:
+        summary["truth"] = str(args.truth)
+        summary["error_mm"] = errors
 
     def human() -> None:
         t = Table(title=f"{n_frames} frame sets tracked ({summary['frames_per_second']:.0f} per s)")
-        for col in ("marker", "valid", "losses"):
+        columns = ["marker", "valid", "losses"]
+        if truth is not None:
+            columns += ["mean 3-D error", "max 3-D error"]
+        for col in columns:
             t.add_column(col, justify="right")
         for name, (ok, total) in valid_counts.items():
             losses = [e for e in tracker.loss_events if e.marker == name]
-            t.add_row(name, f"{100 * ok / max(total, 1):.1f} %", str(len(losses)))
+            row = [name, f"{100 * ok / max(total, 1):.1f} %", str(len(losses))]
+            if truth is not None:
+                e = errors.get(name)
+                row += ["not in the truth"] * 2 if e is None else [_mm(e["mean"]), _mm(e["max"])]
+            t.add_row(*row)
         console.print(t)
         for e in tracker.loss_events:
             end = "still lost" if e.end is None else f"{e.end:.3f} s"
@@ -151,7 +249,38 @@ def _track_run(args: argparse.Namespace) -> int:
         console.print(f"written {args.out}")
 
     emit(args, summary, human)
+    if interrupted:
+        print(f"{PROG}: interrupted after {n_frames} frame sets", file=sys.stderr)
+        return 130
     return 0
+
+
+def _mm(value: float | None) -> str:
+    return "-" if value is None else f"{value:.3f} mm"
+
+
+def error_against_truth(
+    tracked: PositionsTable, truth: PositionsTable
+) -> dict[str, dict[str, float | None]]:
+    """Per marker (matched by name and frame): mean and max 3-D error (mm) where both exist."""
+    out: dict[str, dict[str, float | None]] = {}
+    for name in tracked.markers:
+        if name not in truth.markers:
+            continue
+        mine = tracked.marker == name
+        theirs = truth.marker == name
+        truth_at = dict(zip(truth.frame[theirs].tolist(), truth.xyz[theirs], strict=True))
+        diffs = [
+            np.linalg.norm(p - truth_at[f]) * 1e3
+            for f, p in zip(tracked.frame[mine].tolist(), tracked.xyz[mine], strict=True)
+            if f in truth_at and np.isfinite(p).all() and np.isfinite(truth_at[f]).all()
+        ]
+        out[name] = {
+            "mean": float(np.mean(diffs)) if diffs else None,
+            "max": float(np.max(diffs)) if diffs else None,
+            "frames": len(diffs),
+        }
+    return out
 
 
 COMMANDS = {

@@ -32,8 +32,8 @@ from softservo.experiments import (
     parse_loss,
     run_experiment,
 )
-from softservo.experiments.log import check_writable
 from softservo.experiments.plant_factory import PlantUnavailableError, sensor_overrides
+from softservo.experiments.run_folder import RunFolderError
 from softservo.experiments.spec import ALLOCATIONS, SENSORS, format_loss
 
 
@@ -68,7 +68,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="control scheme (default closed-loop)",
     )
     parser.add_argument(
-        "--steps", type=positive_int, default=700, help=f"control periods (700, at most {MAX_STEPS})"
+        "--steps",
+        type=positive_int,
+        default=700,
+        help=f"control periods (700, at most {MAX_STEPS})",
     )
     # Gains default to None so that one given to a controller that ignores it is reported.
     parser.add_argument("--kp", type=positive_float, default=None, help="controller 1 gain (0.5)")
@@ -246,10 +249,6 @@ def _main(args: argparse.Namespace) -> int:
         print(f"softservo run: warning: {warning}", file=sys.stderr)
     scene = softservo.find_scene(args.scene)
     out = args.out if args.out is not None else Path("runs") / f"{scene.name}-{spec.controller}"
-    try:
-        check_writable(out)
-    except OSError as exc:
-        raise CliError(str(exc)) from None
     console = Console(quiet=args.json, width=None if sys.stdout.isatty() else 120)
     try:
         result = run_experiment(
@@ -259,7 +258,7 @@ def _main(args: argparse.Namespace) -> int:
             progress=not args.quiet,
             plots=not args.no_plots,
         )
-    except PlantUnavailableError as exc:
+    except (PlantUnavailableError, RunFolderError) as exc:
         raise CliError(str(exc)) from None
     summary = result.summary
     if summary.get("earlier_run_moved_to"):

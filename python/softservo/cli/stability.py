@@ -31,6 +31,7 @@ from softservo.experiments.log import check_writable
 from softservo.experiments.mismatch import jacobian_pairs
 from softservo.experiments.plant_factory import PlantUnavailableError
 from softservo.plots import plot_stable_region
+from softservo.scene import check_servo_scene
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -68,6 +69,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     """Run ``softservo stability``."""
     scene = softservo.find_scene(args.scene)
+    check_servo_scene(scene)
     out = args.out if args.out is not None else Path("runs") / f"{scene.name}-stability"
     if not args.no_plot:
         try:

@@ -10,6 +10,7 @@ tensions there.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,12 +76,16 @@ class CircleChoice:
 
 
 def circle_tension(
-    model: ModelRobot, circle: Circle, points: int = CHECK_POINTS
+    model: ModelRobot,
+    circle: Circle,
+    points: int = CHECK_POINTS,
+    on_point: Callable[[int, int], None] | None = None,
 ) -> tuple[float, float]:
     """Drive the model through ``points`` points of ``circle``; smallest tension and reach error.
 
     Leaves the model reset (cables at zero). Raises the model's error (e.g.
     `softservo.InfeasibleCommandError` for a cable beyond its limit) if it cannot get there.
+    ``on_point(i, n)`` is called before each of the n points (for a progress display).
     """
     predictor = SimulationPredictor(model, with_tension=True)
     allocator = PseudoInverseAllocation()
@@ -92,6 +97,8 @@ def circle_tension(
     walk = [start + (first - start) * (i + 1) / n_walk for i in range(n_walk)]
     ring = [circle.position(round(i * circle.period_steps / points)) for i in range(points)]
     for i, target in enumerate(walk + ring):
+        if on_point is not None:
+            on_point(i, len(walk) + len(ring))
         for _ in range(CHECK_ITERATIONS):
             predictor.advance(predictor.allocate_towards(allocator, target, 1.0).increment)
         if i >= len(walk):
@@ -107,7 +114,11 @@ class UnreachableCircleError(ValueError):
     """No placement of the requested circle keeps every cable of the model taut (bad input)."""
 
 
-def default_circle(model: ModelRobot, spec: TrajectorySpec | None = None) -> CircleChoice:
+def default_circle(
+    model: ModelRobot,
+    spec: TrajectorySpec | None = None,
+    on_progress: Callable[[str], None] | None = None,
+) -> CircleChoice:
     """The circle of `spec` on `model`: at the settled effector, or raised until cables stay taut.
 
     Parameters
@@ -116,6 +127,9 @@ def default_circle(model: ModelRobot, spec: TrajectorySpec | None = None) -> Cir
         The controller's model (reset first, and left reset).
     spec : TrajectorySpec, optional
         Radius, period, approach; a given ``lift`` is used as is (and still checked).
+    on_progress : callable, optional
+        Called with a line saying which lift and point is being tried (this can take
+        minutes on a soft or heavy robot).
 
     Raises
     ------
@@ -130,8 +144,13 @@ def default_circle(model: ModelRobot, spec: TrajectorySpec | None = None) -> Cir
     problem = ""
     for lift in lifts:
         circle = Circle(spec.radius, spec.period_steps, centre=start + np.array([0.0, 0.0, lift]))
+
+        def on_point(i: int, n: int, lift: float = lift) -> None:
+            if on_progress is not None:
+                on_progress(f"lift {lift * 1e3:g} mm, point {i + 1} of {n}")
+
         try:
-            tension, reach = circle_tension(model, circle)
+            tension, reach = circle_tension(model, circle, on_point=on_point)
         except (FemError, ValueError) as exc:
             model.reset()
             tried.append((lift, float("nan")))

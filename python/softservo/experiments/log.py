@@ -3,8 +3,9 @@
 A run folder holds ``run.json`` (settings, scene, trajectory; written first),
 ``steps.jsonl`` (one line per step, appended and flushed after every step, so an
 interrupted run keeps every finished step) and ``summary.json`` (the metrics; written
-after the last step and before the figures, also after an interruption or a failure). Lengths in m, tensions in N, times in s; a missing
-value (the measurement while the markers are lost) is ``null``.
+after the last step and before the figures, also after an interruption or a failure).
+Lengths in m, tensions in N, times in s; a missing value (the measurement while the
+markers are lost) is ``null``.
 
 `RunLog.read` loads a folder back into arrays for the metrics and the plots; a last line
 cut short by an interruption is ignored.

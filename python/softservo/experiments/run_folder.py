@@ -25,6 +25,10 @@ RUN_FILES = ("run.json", "steps.jsonl", "summary.json")
 FIGURE_SUFFIX = ".png"
 
 
+class RunFolderError(OSError):
+    """The run folder cannot be created or written."""
+
+
 class RunFolderBusyError(OSError):
     """Another process is writing a run into the folder."""
 
@@ -48,7 +52,7 @@ class RunFolder:
     ------
     RunFolderBusyError
         When another process holds the folder.
-    OSError
+    RunFolderError
         With a message naming the folder, when it cannot be created or written.
 
     Examples
@@ -72,7 +76,7 @@ class RunFolder:
             self._lock: IO[str] | None = open(self.path / LOCK_FILE, "a+")
         except OSError as exc:
             reason = exc.strerror or str(exc)
-            raise OSError(
+            raise RunFolderError(
                 f"cannot write to the output folder {str(self.path)!r}: {reason}"
             ) from None
         try:

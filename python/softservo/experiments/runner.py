@@ -10,13 +10,23 @@ from __future__ import annotations
 
 import datetime as _dt
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    SpinnerColumn,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
 
 import softservo
 from softservo.control import (
@@ -30,6 +40,13 @@ from softservo.control import (
 from softservo.control.predictor import ModelRobot
 from softservo.experiments import plant_factory
 from softservo.experiments.circle import CircleChoice, default_circle
+from softservo.experiments.guards import (
+    DivergedError,
+    DivergenceGuard,
+    LimitedRobot,
+    divergence_threshold,
+    gain_warnings,
+)
 from softservo.experiments.log import RunLog, StepLog, write_summary
 from softservo.experiments.metrics import summarise
 from softservo.experiments.realtime import Pacer
@@ -152,18 +169,35 @@ def _run_in_folder(
     """`run_experiment` once the folder is claimed and the stop signals are handled."""
     folder = claim.path
     check_servo_scene(scene_obj)
-    if model is None:
-        model = softservo.Robot(scene_obj)
-    choice = trajectory if trajectory is not None else default_circle(model, spec.trajectory)
-    if plant is None:
-        plant = plant_factory.build_plant(
-            scene_obj, spec.sensor, spec.loss, spec.seed, spec.plant_overrides
-        )
-    plant = plant_factory.simulated(plant)  # fail now, not at step 0, without ground truth
+    # Preparing can take minutes (a heavy robot's circle choice): say what is going on.
+    with _preparation(progress, console) as say:
+        if model is None:
+            say("building the model")
+            model = softservo.Robot(scene_obj)
+        if trajectory is None:
+            say("choosing the circle")
+            trajectory = default_circle(
+                model, spec.trajectory, lambda text: say(f"choosing the circle: {text}")
+            )
+        choice = trajectory
+        if plant is None:
+            say("building the simulated robot")
+            plant = plant_factory.build_plant(
+                scene_obj, spec.sensor, spec.loss, spec.seed, spec.plant_overrides
+            )
+        plant = plant_factory.simulated(plant)  # fail now, not at step 0, without ground truth
+        say("checking the gains against the stable bound")
+        warnings = gain_warnings(spec.controller, spec.config, model, plant)
+    out_console = console if console is not None else Console(stderr=True)
+    for warning in warnings:
+        out_console.print(f"[yellow]warning:[/] {warning}", highlight=False, soft_wrap=True)
     controller = make_controller(
         spec.controller, model, spec.config, make_allocator(spec.allocation, model)
     )
-    loop = ServoLoop(plant, controller, choice.trajectory)
+    upper = np.asarray(getattr(model, "max_displacement", np.inf), dtype=np.float64)
+    robot = LimitedRobot(plant, -upper, upper, getattr(model, "cable_names", ()))
+    guard = DivergenceGuard(divergence_threshold(spec.trajectory.radius), upper, robot.names)
+    loop = ServoLoop(robot, controller, choice.trajectory)
     metadata = {
         "softservo_run": 1,
         "started": _dt.datetime.now().isoformat(timespec="seconds"),
@@ -179,7 +213,7 @@ def _run_in_folder(
         "units": "m, N, s",
     }
     pacer = Pacer(spec.realtime_hz) if spec.realtime_hz is not None else None
-    interrupted, error = False, ""
+    interrupted, error, diverged, clamped_steps = False, "", False, 0
     claim.keep_earlier_run()
     started = time.perf_counter()
     with StepLog(folder, metadata) as log, _progress(progress, console) as bar:
@@ -197,13 +231,21 @@ def _run_in_folder(
                     extra["deadline_miss"] = pacer.finish(compute, record.times["loop"])
                     record = record.with_times(wait=waited)
                 extra["wall_time"] = time.perf_counter() - started
+                if robot.clamped:
+                    extra["clamped"] = robot.clamped
+                    clamped_steps += 1
                 with signals.deferred():  # a step's line is written whole
                     log.write(record, truth, tension, extra)
                 bar.advance(task)
+                guard.check(truth, record.desired, record.delta_a)
         except KeyboardInterrupt:
             interrupted = True
+        except DivergedError as exc:
+            diverged, error = True, f"step {loop.k - 1}: {exc}"
         except (softservo.FemError, ValueError, ArithmeticError) as exc:
             error = f"step {loop.k}: {exc}"
+        finally:
+            signals.hold()  # until the summary is on disk a signal is only noted
         n_done = log.n_written
     settings = {
         "scene": scene_obj.name,
@@ -224,17 +266,21 @@ def _run_in_folder(
         "error": error or (None if n_done else "the run stopped before its first step"),
         "out": str(folder),
         "earlier_run_moved_to": str(claim.archived) if claim.archived else None,
+        "warnings": warnings,
+        "diverged": diverged,
+        "divergence_threshold_mm": guard.threshold * 1e3,
+        "clamped_steps": clamped_steps,
         "figures": [],
     }
-    with signals.deferred():  # a second Ctrl-C waits until the summary is on disk
-        summary, run_log = _summary(folder, spec, n_done)
-        summary.update(settings)
-        if pacer is not None:
-            summary["realtime"] = pacer.summary()
-        write_summary(folder, summary)
+    summary, run_log = _summary(folder, spec, n_done)
+    summary.update(settings)
+    if pacer is not None:
+        summary["realtime"] = pacer.summary()
+    write_summary(folder, summary)
     figures: list[Path] = []
     if plots and run_log is not None:
         try:
+            signals.release()  # a Ctrl-C that came meanwhile skips the figures
             from softservo.plots import write_run_figures
 
             figures = write_run_figures(run_log, folder, summary)
@@ -242,13 +288,19 @@ def _run_in_folder(
             interrupted = summary["interrupted"] = True
             summary["stopped_by"] = signals.received
             summary["figures_note"] = "interrupted while drawing the figures"
+        signals.hold()
         summary["figures"] = [str(p) for p in figures]
-        with signals.deferred():
-            write_summary(folder, summary)
+        write_summary(folder, summary)
+    if signals.release(raise_pending=False) and not interrupted:
+        interrupted = summary["interrupted"] = True  # came after the last step: all is kept
+        summary["stopped_by"] = signals.received
+        write_summary(folder, summary)
     return ExperimentResult(folder, summary, figures, run_log, interrupted, summary["error"] or "")
 
 
-def _summary(folder: Path, spec: ExperimentSpec, n_done: int) -> tuple[dict[str, Any], RunLog | None]:
+def _summary(
+    folder: Path, spec: ExperimentSpec, n_done: int
+) -> tuple[dict[str, Any], RunLog | None]:
     """The metrics of the steps logged (just ``steps: 0`` when there are none)."""
     if n_done == 0:
         return {"steps": 0}, None
@@ -262,6 +314,21 @@ def _summary(folder: Path, spec: ExperimentSpec, n_done: int) -> tuple[dict[str,
     if note:
         summary["metric_note"] = note
     return summary, run_log
+
+
+@contextmanager
+def _preparation(enabled: bool, console: Console | None) -> Iterator[Callable[[str], None]]:
+    """A spinner with the time spent and a line saying what is being prepared."""
+    with Progress(
+        SpinnerColumn(),
+        TextColumn("preparing: {task.description}"),
+        TimeElapsedColumn(),
+        console=console if console is not None else Console(stderr=True),
+        disable=not enabled,
+        transient=True,
+    ) as bar:
+        task = bar.add_task("", total=None)
+        yield lambda text: bar.update(task, description=text)
 
 
 def _progress(enabled: bool, console: Console | None) -> Progress:

@@ -53,14 +53,29 @@ class StopSignals:
             return
         raise KeyboardInterrupt
 
+    def hold(self) -> None:
+        """From now on only note a signal (see `release`)."""
+        self._deferring = True
+
+    def release(self, raise_pending: bool = True) -> bool:
+        """Stop holding; return whether a signal came meanwhile (raised with ``raise_pending``).
+
+        Raises
+        ------
+        KeyboardInterrupt
+            With ``raise_pending``, when a signal came while held.
+        """
+        self._deferring = False
+        pending, self._pending = self._pending, False
+        if pending and raise_pending:
+            raise KeyboardInterrupt
+        return pending
+
     @contextmanager
     def deferred(self) -> Iterator[None]:
         """Hold signals during the block; raise KeyboardInterrupt after it if one came."""
-        self._deferring = True
+        self.hold()
         try:
             yield
         finally:
-            self._deferring = False
-            if self._pending:
-                self._pending = False
-                raise KeyboardInterrupt
+            self.release()
