@@ -137,5 +137,9 @@ def test_a_synth_that_fails_midway_leaves_nothing(run_cli, tmp_path, monkeypatch
 
     monkeypatch.setattr(cv2, "imwrite", failing_imwrite)
     out = tmp_path / "synth"
-    assert_one_line_error(run_cli("synth", "--out", out, "--frames", "4"), "cannot write image")
+    status, _, err = run_cli("synth", "--out", out, "--frames", "4")
+    assert status == 1 and err.count("\n") == 1 and "Traceback" not in err
+    assert (
+        err.startswith(f"softservo-track: failed: {out / 'cam_1'}") and "cannot write image" in err
+    )
     assert not out.exists() and list(tmp_path.iterdir()) == []

@@ -160,7 +160,7 @@ def _synth_run(args: argparse.Namespace) -> int:
         for cam in rig:
             (stage / cam.name).mkdir()
         rig.save(stage / "rig.toml")
-        _render(source, synth, trajectory, names, stage)
+        _render(source, synth, trajectory, names, stage, out)
     rig_path = out / "rig.toml"
     summary: dict[str, Any] = {
         "out": str(out),
@@ -187,8 +187,9 @@ def _render(
     trajectory: np.ndarray,
     names: list[str],
     out: Path,
+    shown: Path,
 ) -> None:
-    """Write every frame set's images and the ground truth into ``out``."""
+    """Write every frame set's images and the ground truth into ``out`` (named ``shown``)."""
     with (
         PositionsWriter(out / "ground_truth.csv") as truth,
         progress_bar("rendering", source.length) as advance,
@@ -197,7 +198,7 @@ def _render(
             for name, image in images.items():
                 path = out / name / f"frame_{f:06d}.png"
                 if not cv2.imwrite(str(path), image):
-                    raise OSError(f"{path}: cannot write image")
+                    raise OSError(f"{shown / name / path.name}: cannot write image")
             seen = synth.visibility(trajectory[f], source.hidden(f)).sum(axis=0)
             truth.write(
                 f,

@@ -36,7 +36,6 @@ from softservo.experiments.plant_factory import PlantUnavailableError, sensor_ov
 from softservo.experiments.run_folder import RunFolderError
 from softservo.experiments.spec import ALLOCATIONS, SENSORS, format_loss
 
-
 #: Longest run accepted (about 5.5 h at the Diamond's 50 Hz, a log of about 1.5 GB).
 MAX_STEPS = 1_000_000
 #: The gain options, and the controllers that use each one.
