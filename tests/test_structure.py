@@ -21,16 +21,22 @@ PACKAGES = {
 #: Compiled submodules (no .py source): importing them does not run a package's __init__.
 EXTENSIONS = {"softservo._fem"}
 
-#: Rank of each part of softservo: a module may import only parts of lower or equal rank,
-#: and parts of equal rank only when they are the same part.
+#: Rank of each part of softservo: a module may import its own part and parts of lower
+#: rank only. A new subpackage declares its place here (`test_every_part_has_a_layer`).
 LAYERS = {
     "softservo": 0,  # the model: scenes, Robot, the robot interface (top-level modules)
-    "softservo.control": 1,
-    "softservo.plant": 1,
-    "softservo.plots": 2,
-    "softservo.experiments": 3,
-    "softservo.cli": 4,
+    "softservo.reduction": 1,  # reduced models of a scene
+    "softservo.control": 2,
+    "softservo.plant": 2,  # the simulated robot
+    "softservo.hardware": 2,  # real robots behind the robot interface
+    "softservo.plots": 3,
+    "softservo.emulator": 3,  # a simulated robot behind device emulators
+    "softservo.experiments": 4,
+    "softservo.cli": 5,
 }
+#: The package's own __init__ re-exports the public API (and may name any layer's classes
+#: lazily); it is left out of the layer checks, not of the circle check.
+FACADE = "softservo"
 
 
 def _module_name(package: str, root: Path, path: Path) -> str:
@@ -110,11 +116,21 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 
 def _part(module: str) -> str:
-    """The layer a module belongs to: its softservo subpackage, or the model."""
-    for part in sorted(LAYERS, key=len, reverse=True):
-        if module == part or module.startswith(part + "."):
-            return part
-    return module
+    """The part a module belongs to: its softservo subpackage, or the model."""
+    if not module.startswith("softservo."):
+        return module
+    sub = ".".join(module.split(".")[:2])
+    root = ROOT / "python" / "softservo" / sub.split(".")[1]
+    return sub if root.is_dir() else "softservo"
+
+
+def _layered(graph: dict[str, set[str]]) -> dict[str, set[str]]:
+    """The softservo part of the graph without the facade, between parts."""
+    return {
+        name: {d for d in deps if d.startswith("softservo")}
+        for name, deps in graph.items()
+        if name.startswith("softservo") and name != FACADE
+    }
 
 
 def test_the_graph_sees_the_packages(graph):
@@ -128,14 +144,16 @@ def test_no_import_circles(graph):
     assert _cycles(graph) == []
 
 
+def test_every_part_has_a_layer(graph):
+    parts = {_part(name) for name in _layered(graph)}
+    assert parts - set(LAYERS) == set(), "add the new subpackage to LAYERS with its rank"
+
+
 def test_no_circles_between_subpackages(graph):
     parts: dict[str, set[str]] = {}
-    for name, deps in graph.items():
-        if name.startswith("softservo"):
-            src = _part(name)
-            parts.setdefault(src, set()).update(
-                _part(d) for d in deps if d.startswith("softservo") and _part(d) != src
-            )
+    for name, deps in _layered(graph).items():
+        src = _part(name)
+        parts.setdefault(src, set()).update(_part(d) for d in deps if _part(d) != src)
     assert _cycles(parts) == []
 
 
@@ -150,15 +168,11 @@ def test_plant_does_not_import_control(graph):
 
 def test_dependencies_point_one_way(graph):
     upward = []
-    for name, deps in graph.items():
-        if not name.startswith("softservo"):
-            continue
+    for name, deps in _layered(graph).items():
         src = _part(name)
         for dep in deps:
-            if not dep.startswith("softservo"):
-                continue
             dst = _part(dep)
-            if dst != src and LAYERS[dst] >= LAYERS[src]:
+            if dst != src and LAYERS.get(dst, 99) >= LAYERS.get(src, -1):
                 upward.append(f"{name} -> {dep}")
     assert upward == []
 
