@@ -7,6 +7,7 @@ import json
 import re
 
 import cv2
+import numpy as np
 import pytest
 
 from camera_tracking import Rig
@@ -143,3 +144,20 @@ def test_a_synth_that_fails_midway_leaves_nothing(run_cli, tmp_path, monkeypatch
         err.startswith(f"softservo-track: failed: {out / 'cam_1'}") and "cannot write image" in err
     )
     assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_initial_positions_without_names_name_the_markers_as_synth_does(
+    run_cli, small_synth, tmp_path
+):
+    from camera_tracking.csv_format import read_positions
+
+    truth = read_positions(small_synth / "ground_truth.csv")
+    # In synth's order, which is not the order by x (m2 has a smaller x than m1).
+    start = ";".join(",".join(str(v) for v in truth.trajectory(m)[0]) for m in truth.markers)
+    out = tmp_path / "p.csv"
+    status, _, stderr = run_cli(*track_args(small_synth, "--initial", start, "--out", out))
+    assert status == 0, stderr
+    got = read_positions(out)
+    assert got.markers == ["m0", "m1", "m2"]
+    for name in got.markers:
+        assert np.nanmax(np.abs(got.trajectory(name) - truth.trajectory(name))) < 5e-4

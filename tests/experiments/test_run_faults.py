@@ -102,3 +102,18 @@ def test_second_run_refused_then_sigterm_and_double_sigint_lose_nothing(scene_pa
     assert kept.parent == tmp_path and kept.name.startswith("run-")
     assert f"it is kept in {kept}" in err
     assert check_folder(kept, "SIGTERM")["steps"] == terminated["steps"]
+
+
+def test_sigterm_while_preparing_stops_cleanly_and_leaves_no_folder(scene_path, tmp_path):
+    out = tmp_path / "run"
+    proc = start_run(scene_path, out, "--json")
+    deadline = time.monotonic() + 120
+    while not (out / ".softservo-run.lock").exists() and time.monotonic() < deadline:
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGTERM)  # the run has claimed its folder and is preparing
+    stdout, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert json.loads(stdout)["steps"] == 0
+    assert not out.exists()  # the folder it created holds nothing: it is gone again

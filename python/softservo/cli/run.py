@@ -35,6 +35,7 @@ from softservo.experiments import (
 from softservo.experiments.plant_factory import PlantUnavailableError, sensor_overrides
 from softservo.experiments.run_folder import RunFolderError
 from softservo.experiments.spec import ALLOCATIONS, SENSORS, format_loss
+from softservo.experiments.stop_signals import StopSignals
 
 #: Longest run accepted (about 5.5 h at the Diamond's 50 Hz, a log of about 1.5 GB).
 MAX_STEPS = 1_000_000
@@ -233,11 +234,12 @@ def summary_table(summary: dict) -> Table:
 def main(args: argparse.Namespace) -> int:
     """Run ``softservo run``."""
     try:
-        return _main(args)
-    except Exception as exc:
+        with StopSignals():  # SIGTERM while preparing stops like Ctrl-C too
+            return _main(args)
+    except (Exception, KeyboardInterrupt) as exc:
         if args.json:  # the JSON reader gets the error too, not just stderr
             failure = {"scene": args.scene, "controller": args.controller, "steps": 0}
-            print_json({**failure, "error": str(exc)})
+            print_json({**failure, "error": str(exc) or "interrupted before the first step"})
         raise
 
 
