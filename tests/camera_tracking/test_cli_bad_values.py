@@ -161,3 +161,29 @@ def test_initial_positions_without_names_name_the_markers_as_synth_does(
     assert got.markers == ["m0", "m1", "m2"]
     for name in got.markers:
         assert np.nanmax(np.abs(got.trajectory(name) - truth.trajectory(name))) < 5e-4
+
+
+def test_sigterm_while_tracking_keeps_the_frames_tracked(
+    run_cli, small_synth, tmp_path, monkeypatch
+):
+    import os
+    import signal
+
+    from camera_tracking.csv_format import read_positions
+    from camera_tracking.pipeline import Tracker
+
+    process = Tracker.process
+    frames = []
+
+    def process_then_terminate(self, images, time):
+        frames.append(time)
+        if len(frames) == 4:
+            os.kill(os.getpid(), signal.SIGTERM)  # as `kill` does to a live capture
+        return process(self, images, time)
+
+    monkeypatch.setattr(Tracker, "process", process_then_terminate)
+    out = tmp_path / "p.csv"
+    status, _, err = run_cli(*track_args(small_synth, "--markers", "3", "--out", out))
+    assert status == 130 and "interrupted after 3 frame sets" in err
+    assert sorted(set(read_positions(out).frame.tolist())) == [0, 1, 2]
+    assert [p.name for p in tmp_path.iterdir()] == ["p.csv"]  # no temporary file left

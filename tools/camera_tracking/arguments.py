@@ -4,7 +4,8 @@ The argparse types refuse nonsense at once, naming the option (argparse prefixes
 ``argument --fps:``): a frame rate of 0, NaN or -30, a threshold outside the 8-bit range,
 an image of 0x0 or 100000x100000 pixels. `staged_file` and `staged_folder` write into a
 temporary name beside the target and rename it into place only on success, so a failed
-or interrupted command leaves nothing half written behind.
+command leaves nothing half written behind; `terminate_as_interrupt` makes SIGTERM stop
+a command as Ctrl-C does.
 """
 
 from __future__ import annotations
@@ -14,10 +15,13 @@ import math
 import os
 import re
 import shutil
+import signal
 import tempfile
+import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from types import FrameType
 
 #: Smallest and largest image side ``synth`` renders (px); the largest keeps a frame set
 #: of a few cameras within a few hundred megabytes.
@@ -80,6 +84,27 @@ def image_size(text: str) -> tuple[int, int]:
             f"each side must be {MIN_IMAGE_SIDE} to {MAX_IMAGE_SIDE} px, got {text}"
         )
     return size
+
+
+@contextmanager
+def terminate_as_interrupt() -> Iterator[None]:
+    """SIGTERM raises KeyboardInterrupt in the block, as Ctrl-C does (main thread only).
+
+    A tracking run stopped by ``kill`` then keeps what it tracked, like one stopped by
+    Ctrl-C, instead of dying with its output still under a temporary name.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum: int, frame: FrameType | None) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 @contextmanager

@@ -10,7 +10,15 @@ from typing import Any
 import numpy as np
 from rich.table import Table
 
-from .arguments import GREY_MAX, frame_rate, grey_threshold, integer, positive, staged_file
+from .arguments import (
+    GREY_MAX,
+    frame_rate,
+    grey_threshold,
+    integer,
+    positive,
+    staged_file,
+    terminate_as_interrupt,
+)
 from .boards import read_grey
 from .cli_common import PROG, console, emit, name_value, options, parse_points, progress_bar
 from .csv_format import PositionsTable, PositionsWriter, read_positions
@@ -171,7 +179,7 @@ def _track_run(args: argparse.Namespace) -> int:
     interrupted = False
     started = _time.perf_counter()
     try:
-        with staged_file(args.out) as staged:
+        with terminate_as_interrupt(), staged_file(args.out) as staged:
             with PositionsWriter(staged) as out, progress_bar("tracking", reader.length) as advance:
                 try:
                     for index, stamp, images in reader:
@@ -196,12 +204,13 @@ def _track_run(args: argparse.Namespace) -> int:
                     interrupted = True  # a live capture stops this way: keep what was tracked
             if n_frames == 0:
                 raise UsageError(f"no frame set tracked: nothing written to {args.out}")
-            tracked = read_positions(staged)
-            if args.plot:
-                from .plots import plot_tracking
+        # The positions are in place now: a second Ctrl-C while plotting loses only the plot.
+        tracked = read_positions(args.out)
+        if args.plot:
+            from .plots import plot_tracking
 
-                with staged_file(args.plot) as plot_path:
-                    plot_tracking(tracked, plot_path)
+            with terminate_as_interrupt(), staged_file(args.plot) as plot_path:
+                plot_tracking(tracked, plot_path)
     finally:
         reader.close()
         if publisher is not None:

@@ -189,8 +189,8 @@ def gain_warnings(controller: str, config: Any, model: Any, plant: object) -> li
                 out.append(
                     f"kp = {config.kp:g} is beyond the exact stable bound "
                     f"{report.kp_max_exact:.3g} of this robot and model at rest (latency "
-                    f"{latency}; spectral radius {report.spectral_radius:.3g} > 1): expect "
-                    f"the run to diverge; recommended kp {report.recommended_kp:.2g} "
+                    f"{latency}; spectral radius {report.spectral_radius:.3g} > 1): expect it to "
+                    f"oscillate or diverge; recommended kp {report.recommended_kp:.2g} "
                     "(`softservo stability` checks the circle too)"
                 )
     users = {"kps": ("closed-loop", "switched"), "kpo": ("open-loop", "switched")}
