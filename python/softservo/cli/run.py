@@ -142,6 +142,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="HZ",
         help="pace the loop at HZ and report deadline misses",
     )
+    parser.add_argument(
+        "--robot",
+        type=Path,
+        default=None,
+        metavar="ROBOT.toml",
+        help="drive the hardware this robot file describes instead of the simulated robot "
+        "(docs/hardware.md)",
+    )
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
@@ -251,16 +259,28 @@ def _main(args: argparse.Namespace) -> int:
     scene = softservo.find_scene(args.scene)
     out = args.out if args.out is not None else Path("runs") / f"{scene.name}-{spec.controller}"
     console = Console(quiet=args.json, width=None if sys.stdout.isatty() else 120)
+    robot = None
+    if args.robot is not None:
+        from softservo.hardware import HardwareStop, open_robot
+
+        try:
+            robot = open_robot(args.robot, scene, spec.controller)
+        except HardwareStop as exc:
+            raise CliError(f"{exc} (nothing moved; torque is off)") from None
     try:
         result = run_experiment(
             spec,
             scene,
             out,
+            plant=robot,
             progress=not args.quiet,
             plots=not args.no_plots,
         )
     except (PlantUnavailableError, RunFolderError) as exc:
         raise CliError(str(exc)) from None
+    finally:
+        if robot is not None:
+            robot.shutdown("the run could not start")  # a no-op after a run
     summary = result.summary
     if summary.get("earlier_run_moved_to"):
         print(

@@ -56,6 +56,8 @@ def switch_jumps(log: RunLog) -> list[dict[str, Any]]:
             continue  # the run stopped at the switch
         step = x[j] - x[i]
         wanted = d[j] - d[i]
+        if not np.isfinite(step).all():
+            continue  # hardware: the robot was not measured on one side of the switch
         out.append(
             {
                 "step": s,
@@ -88,13 +90,16 @@ def summarise(log: RunLog, start: int = 0, switched: bool | None = None) -> dict
     x, d, m = log["truth"], log["desired"], log["model_effector"]
     error = np.linalg.norm(x - d, axis=1)
     model_error = np.linalg.norm(m - x, axis=1)
+    # On hardware x is the measurement, missing (NaN) while the markers are lost.
+    measured = np.isfinite(error)
+    all_window, window = window, window & measured
     times = log.times
     model_time = sum(times.get(k, np.zeros(len(log))) for k in ("model_solve", "jacobian"))
     model_time = model_time + times.get("compliance", 0.0)
     summary: dict[str, Any] = {
         "steps": len(log),
         "metric_start": int(start),
-        "metric_steps": int(window.sum()),
+        "metric_steps": int(all_window.sum()),
         "mean_error_mm": _mean(error[window]),
         "max_error_mm": _max(error[window]),
         "model_mean_error_mm": _mean(model_error[window]),
@@ -113,6 +118,7 @@ def summarise(log: RunLog, start: int = 0, switched: bool | None = None) -> dict
         switched = (not log.valid.all()) or log.metadata.get("controller") == "switched"
     if switched:
         tracked, lost = window & log.valid, window & ~log.valid
+        lost_steps = int((all_window & ~log.valid).sum()) if not measured.all() else None
         jumps = switch_jumps(log)
         summary.update(
             {
@@ -121,6 +127,7 @@ def summarise(log: RunLog, start: int = 0, switched: bool | None = None) -> dict
                 "mean_error_mm_lost": _mean(error[lost]),
                 "max_error_mm_lost": _max(error[lost]),
                 "lost_steps": int((~log.valid).sum()),
+                **({"lost_steps_in_window": lost_steps} if lost_steps is not None else {}),
                 "max_switch_jump_mm": max((j["jump"] for j in jumps), default=0.0) * MM,
                 "max_switch_step_mm": max((j["step_length"] for j in jumps), default=0.0) * MM,
                 "switches": [

@@ -47,12 +47,14 @@ from softservo.experiments.guards import (
     divergence_threshold,
     gain_warnings,
 )
+from softservo.experiments.hardware_metrics import hardware_timings
 from softservo.experiments.log import RunLog, StepLog, write_summary
 from softservo.experiments.metrics import summarise
 from softservo.experiments.realtime import Pacer
 from softservo.experiments.run_folder import RunFolder
 from softservo.experiments.spec import ExperimentSpec, format_loss
 from softservo.experiments.stop_signals import StopSignals
+from softservo.hardware.errors import HardwareStop
 from softservo.interface import RobotInterface
 from softservo.scene import Scene, check_servo_scene
 
@@ -185,9 +187,13 @@ def _run_in_folder(
             plant = plant_factory.build_plant(
                 scene_obj, spec.sensor, spec.loss, spec.seed, spec.plant_overrides
             )
-        plant = plant_factory.simulated(plant)  # fail now, not at step 0, without ground truth
-        say("checking the gains against the stable bound")
-        warnings = gain_warnings(spec.controller, spec.config, model, plant)
+        # Hardware has no ground truth: its log and metrics are from the measurements.
+        hardware = bool(getattr(plant, "is_hardware", False))
+        warnings: list[str] = []
+        if not hardware:
+            plant = plant_factory.simulated(plant)  # fail now, not at step 0, without truth
+            say("checking the gains against the stable bound")
+            warnings = gain_warnings(spec.controller, spec.config, model, plant)
     out_console = console if console is not None else Console(stderr=True)
     for warning in warnings:
         out_console.print(f"[yellow]warning:[/] {warning}", highlight=False, soft_wrap=True)
@@ -212,22 +218,35 @@ def _run_in_folder(
         "cable_names": list(getattr(model, "cable_names", [])),
         "units": "m, N, s",
     }
-    pacer = Pacer(spec.realtime_hz) if spec.realtime_hz is not None else None
+    if hardware:
+        metadata["hardware"] = plant.describe()  # type: ignore[attr-defined]
+        metadata["truth"] = "measured"
+    rate = plant.rate_hz if hardware else spec.realtime_hz  # type: ignore[attr-defined]
+    pacer = Pacer(rate) if rate is not None else None
     interrupted, error, diverged, clamped_steps = False, "", False, 0
+    ended, shutdown = "completed", None
     claim.keep_earlier_run()
     started = time.perf_counter()
     with StepLog(folder, metadata) as log, _progress(progress, console) as bar:
         task = bar.add_task(f"{spec.controller} on {scene_obj.name}", total=spec.steps)
+        if hardware:
+            plant.attach_log(folder)  # type: ignore[attr-defined]
         try:
             for _ in range(spec.steps):
                 extra: dict[str, Any] = {}
                 if pacer is not None:
                     waited = pacer.wait()
-                truth = plant_factory.truth_of(plant)
-                tension = plant_factory.true_tension(plant)
+                if not hardware:
+                    truth = plant_factory.truth_of(plant)
+                    tension = plant_factory.true_tension(plant)
                 record = loop.step()
+                compute = record.times["read"] + record.times["control"]
+                if hardware:
+                    # on hardware the whole period counts: marker read, control, bus
+                    truth, tension = record.measured, None
+                    extra.update(plant.step_log())  # type: ignore[attr-defined]
+                    compute = record.times["loop"]
                 if pacer is not None:
-                    compute = record.times["read"] + record.times["control"]
                     extra["deadline_miss"] = pacer.finish(compute, record.times["loop"])
                     record = record.with_times(wait=waited)
                 extra["wall_time"] = time.perf_counter() - started
@@ -237,15 +256,21 @@ def _run_in_folder(
                 with signals.deferred():  # a step's line is written whole
                     log.write(record, truth, tension, extra)
                 bar.advance(task)
-                guard.check(truth, record.desired, record.delta_a)
+                if not hardware or np.isfinite(truth).all():  # hardware: lost = no measurement
+                    guard.check(truth, record.desired, record.delta_a)
         except KeyboardInterrupt:
             interrupted = True
+            ended = f"interrupted ({signals.received or 'SIGINT'})"
         except DivergedError as exc:
             diverged, error = True, f"step {loop.k - 1}: {exc}"
-        except (softservo.FemError, ValueError, ArithmeticError) as exc:
+        except (softservo.FemError, ValueError, ArithmeticError, HardwareStop) as exc:
             error = f"step {loop.k}: {exc}"
         finally:
             signals.hold()  # until the summary is on disk a signal is only noted
+            if error:
+                ended = f"error: {error}"
+            if hardware:  # cables back to zero, torque off: whatever ended the run
+                shutdown = plant.shutdown(ended)  # type: ignore[attr-defined]
         n_done = log.n_written
     settings = {
         "scene": scene_obj.name,
@@ -276,6 +301,10 @@ def _run_in_folder(
     summary.update(settings)
     if pacer is not None:
         summary["realtime"] = pacer.summary()
+    if shutdown is not None:
+        summary["ended"] = shutdown["reason"]
+        timings = hardware_timings(run_log) if run_log is not None else {}
+        summary["hardware"] = {**timings, "shutdown": shutdown}
     write_summary(folder, summary)
     figures: list[Path] = []
     if plots and run_log is not None:

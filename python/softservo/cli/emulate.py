@@ -1,0 +1,129 @@
+"""``softservo emulate``: the scene's simulated robot behind emulated servos and cameras.
+
+Opens a pseudo-terminal with Dynamixel Protocol 2.0 servos on it (one per cable), binds a
+ZeroMQ publisher of the sensor's markers, writes a robot file that drives both, prints the
+device path and serves until Ctrl-C or SIGTERM. In another terminal:
+``softservo run SCENE --robot emulated.toml``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from pathlib import Path
+
+from softservo.cli.common import CliError, positive_float, positive_int
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Declare the options of ``softservo emulate``."""
+    parser.add_argument("scene", help="built-in name (diamond) or a .toml scene file")
+    parser.add_argument(
+        "--serial",
+        default="auto",
+        metavar="PATH_OR_AUTO",
+        help="auto: a new pty (its path is printed); PATH: also a link to it at PATH",
+    )
+    parser.add_argument(
+        "--publish",
+        default="tcp://127.0.0.1:5555",
+        metavar="ADDRESS",
+        help="ZeroMQ endpoint the markers are published on (tcp://127.0.0.1:5555)",
+    )
+    parser.add_argument(
+        "--rate", type=positive_float, default=30.0, help="control rate, Hz (30)"
+    )
+    parser.add_argument(
+        "--sensor",
+        choices=("ideal", "camera"),
+        default="camera",
+        help="the simulated robot's sensor: virtual cameras tracked (camera) or markers "
+        "plus noise (ideal)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="noise seed (0)")
+    parser.add_argument(
+        "--loss", default=None, metavar="A:B,...", help="occlude the markers at these steps"
+    )
+    parser.add_argument(
+        "--robot-file",
+        type=Path,
+        default=Path("emulated.toml"),
+        help="robot file to write for softservo run --robot (emulated.toml)",
+    )
+    parser.add_argument(
+        "--ids",
+        default=None,
+        metavar="I,J,...",
+        help="servo ids present (default 1..cables; leave one out to emulate a missing servo)",
+    )
+    parser.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        metavar="ID:KIND:AFTER",
+        help="servo ID goes silent or raises an overload after AFTER sync writes "
+        "(KIND: silent, overload); repeatable",
+    )
+    parser.add_argument(
+        "--markers-stop-after",
+        type=positive_int,
+        default=None,
+        metavar="STEPS",
+        help="the marker publisher dies after STEPS control periods",
+    )
+    parser.add_argument(
+        "--record", type=Path, default=None, help="JSON lines of every write on the bus"
+    )
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run ``softservo emulate``."""
+    from softservo.emulator.robot import EmulatedRobot
+    from softservo.emulator.servos import Fault
+    from softservo.experiments.spec import parse_loss
+    from softservo.plant import make_simulated_robot
+
+    faults = [Fault.parse(text) for text in args.fault]
+    ids = None
+    if args.ids is not None:
+        try:
+            ids = [int(v) for v in args.ids.split(",") if v.strip()]
+        except ValueError:
+            raise CliError(f"--ids must be integers separated by commas, got {args.ids!r}") from None
+    loss = parse_loss(args.loss) if args.loss else ()
+    robot = make_simulated_robot(
+        args.scene, sensor=args.sensor, dt=1.0 / args.rate, seed=args.seed, loss=list(loss)
+    )
+    try:
+        emulator = EmulatedRobot(
+            robot, args.publish, serial=args.serial, ids=ids, faults=faults, record=args.record,
+            stop_publishing_after=args.markers_stop_after,
+        )  # fmt: skip
+    except (OSError, ValueError) as exc:
+        raise CliError(str(exc)) from None
+    done = threading.Event()
+
+    def stop(signum: int, frame: object) -> None:
+        done.set()
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    try:
+        args.robot_file.write_text(emulator.robot_file(args.rate, emulator.publisher.address))
+        emulator.start()
+        print(f"serial device: {emulator.link.path}", flush=True)
+        print(f"markers: {emulator.publisher.address}", flush=True)
+        print(f"robot file: {args.robot_file}", flush=True)
+        print(
+            f"softservo emulate: {args.scene} at {args.rate:g} Hz, servos "
+            f"{sorted(emulator.bus.servos)}; Ctrl-C to stop",
+            file=sys.stderr,
+            flush=True,
+        )
+        while not done.wait(0.2):
+            pass
+    finally:
+        emulator.close()
+    return 0

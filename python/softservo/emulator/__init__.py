@@ -1,0 +1,1 @@
+"""Hardware emulators: the simulated robot behind Dynamixel servos and a marker stream."""

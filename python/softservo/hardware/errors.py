@@ -1,0 +1,33 @@
+"""Why a run on hardware stops early (each one ends the run safely, then is reported)."""
+
+from __future__ import annotations
+
+
+class HardwareStop(RuntimeError):
+    """The run must stop: the cables go back to zero and torque goes off, then this is reported."""
+
+
+class BusError(HardwareStop):
+    """The servo bus failed: a servo did not answer, answered garbage, or reported an error.
+
+    Attributes
+    ----------
+    servo_id : int or None
+        The servo concerned, when known.
+    """
+
+    def __init__(self, message: str, servo_id: int | None = None) -> None:
+        super().__init__(message)
+        self.servo_id = servo_id
+
+
+class MarkersLostStop(HardwareStop):
+    """Closed loop alone lost its markers for longer than ``lost_stop_after``."""
+
+
+class SignalStop(KeyboardInterrupt):
+    """SIGINT or SIGTERM asked the run to stop (a KeyboardInterrupt, as Ctrl-C is)."""
+
+    def __init__(self, signal_name: str) -> None:
+        super().__init__(signal_name)
+        self.signal_name = signal_name

@@ -1,0 +1,64 @@
+"""Markers from a ZeroMQ stream (``softservo-track --publish``, ``softservo emulate``).
+
+The subscriber of `camera_tracking.streaming` with ``conflate``: ZeroMQ keeps only the
+newest frame, so a read never sees an old one queued behind it. A frame's age is the
+time since its publisher sent it (both on this machine's clock).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from softservo.hardware.markers import MarkerReading, pick_marker
+from softservo.hardware.robot_file import MarkerSettings
+
+
+class ZmqMarkers:
+    """The effector marker from a `camera_tracking.streaming.MarkerPublisher`.
+
+    Parameters
+    ----------
+    settings : MarkerSettings
+        Endpoint, marker, frame transform.
+    """
+
+    def __init__(self, settings: MarkerSettings) -> None:
+        self.settings = settings
+        self._subscriber = None
+        self._frame = None
+        self.frames_received = 0
+
+    def open(self) -> None:
+        """Connect (ZeroMQ connects lazily: a missing publisher shows as stale frames)."""
+        from camera_tracking.streaming import MarkerSubscriber
+
+        self._subscriber = MarkerSubscriber(self.settings.address, conflate=True)
+
+    def read(self) -> MarkerReading:
+        """The newest frame's marker (invalid when none came or it is older than stale_after)."""
+        if self._subscriber is None:
+            raise RuntimeError("ZmqMarkers.read before open")
+        frame = self._subscriber.receive(timeout_s=0.0)
+        if frame is not None:
+            self._frame = frame
+            self.frames_received += 1
+        now = time.time()
+        if self._frame is None:
+            return MarkerReading(np.full(3, np.nan), False, float("inf"), -1, "no frame yet")
+        age = now - self._frame.sent_at
+        result = self._frame.result
+        position, valid, why = pick_marker(
+            result.names, result.positions, result.valid, self.settings.marker
+        )
+        if valid and age > self.settings.stale_after:
+            valid, why = False, f"stale ({age * 1e3:.0f} ms old)"
+        scene_position = self.settings.to_scene(position) if valid else np.full(3, np.nan)
+        return MarkerReading(scene_position, valid, age, int(result.frame), why)
+
+    def close(self) -> None:
+        """Disconnect."""
+        if self._subscriber is not None:
+            self._subscriber.close()
+            self._subscriber = None

@@ -1,0 +1,367 @@
+"""A real robot behind `softservo.interface.RobotInterface`: servos, markers and safety.
+
+`HardwareRobot.send` clamps the command (`CommandLimits`), turns cable displacements into
+servo positions, writes them in one bus transaction and reads the present positions back
+for the log; `read` returns the newest marker frame, which counts as lost when invalid or
+older than ``stale_after``. With closed loop alone (no model to fall back on) markers lost
+longer than ``lost_stop_after`` stop the run (`MarkersLostStop`).
+
+`shutdown(reason)` ends every run, whatever ended it (last step, error, SIGINT, SIGTERM):
+every cable goes back to delta = 0 at ``max_speed``, one command per period, then torque
+goes off. Events (open, stop, shutdown) go to ``hardware.jsonl`` in the run folder as they
+happen.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import time
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from softservo.hardware.errors import BusError, MarkersLostStop, SignalStop
+from softservo.hardware.markers import MarkerReading
+from softservo.hardware.robot_file import RobotFile, check_against_scene, read_robot_file
+from softservo.hardware.safety import CommandLimits, LossTimer
+from softservo.interface import Measurement
+from softservo.scene import Scene
+
+EVENTS_FILE = "hardware.jsonl"
+#: How long `open` waits for a first marker frame (a publisher may be starting).
+FIRST_FRAME_WAIT_S = 2.0
+#: How long `shutdown` waits for the servos to reach zero before torque goes off.
+SETTLE_TIMEOUT_S = 1.0
+
+
+class HardwareRobot:
+    """Servos and a marker stream as a `RobotInterface` (build it with `open_robot`).
+
+    Parameters
+    ----------
+    robot_file : RobotFile
+        The robot file read.
+    scene : Scene
+        The scene (cable limits and count).
+    bus : DynamixelBus or SerialBridge
+        The servo backend.
+    markers : ZmqMarkers or NatNetMarkers
+        The marker source.
+    stop_when_lost : bool
+        Stop after ``lost_stop_after`` s of lost markers (closed loop alone).
+    """
+
+    is_hardware = True
+
+    def __init__(
+        self, robot_file: RobotFile, scene: Scene, bus: Any, markers: Any, stop_when_lost: bool
+    ) -> None:
+        self.file = robot_file
+        self.settings = robot_file.actuators
+        self.scene = scene
+        self.bus = bus
+        self.markers = markers
+        self.stop_when_lost = stop_when_lost
+        self.rate_hz = float(robot_file.rate_hz)
+        limits = np.array([c.max_displacement for c in scene.cables], dtype=np.float64)
+        self.limits = CommandLimits(
+            limits, self.settings.max_speed, 1.0 / self.rate_hz, self.settings.min_displacement
+        )
+        self.cable_names = [c.name for c in scene.cables]
+        self._zero = np.zeros(self.n_actuators)
+        self._command = np.zeros(self.n_actuators)
+        self._present = np.zeros(self.n_actuators)
+        self._loss = LossTimer()
+        self._reading: MarkerReading | None = None
+        self._step_log: dict[str, Any] = {}
+        self._events: IO[str] | None = None
+        self._t0 = time.monotonic()
+        self._old_handlers: dict[int, Any] = {}
+        self._stopping = False
+        self.opened = False
+        self.shut_down: dict[str, Any] | None = None
+
+    # RobotInterface.
+    @property
+    def n_actuators(self) -> int:
+        """Number of cables."""
+        return int(self.settings.direction.size)
+
+    @property
+    def n_effector_dofs(self) -> int:
+        """One marker: 3."""
+        return 3
+
+    @property
+    def dt(self) -> float:
+        """Control period (s): 1 / ``[loop] rate_hz``."""
+        return 1.0 / self.rate_hz
+
+    def read(self) -> Measurement:
+        """The newest marker frame (``valid`` False when lost, stale or invalid)."""
+        self._check_signal()
+        reading = self.markers.read()
+        self._reading = reading
+        now = time.monotonic() - self._t0
+        lost_for = self._loss.update(reading.valid, now)
+        if self.stop_when_lost and lost_for > self.file.markers.lost_stop_after:
+            raise MarkersLostStop(
+                f"markers lost for {lost_for:.2f} s ({reading.why}); closed loop alone stops "
+                f"after {self.file.markers.lost_stop_after:g} s ([markers] lost_stop_after)"
+            )
+        return Measurement(now, reading.position.copy(), bool(reading.valid))
+
+    def send(self, cable_displacement: np.ndarray) -> None:
+        """Clamp, write the goal positions, read the present positions (one period's bus work)."""
+        self._check_signal()
+        wanted = np.asarray(cable_displacement, dtype=np.float64).reshape(-1)
+        if wanted.shape != (self.n_actuators,) or not np.isfinite(wanted).all():
+            raise ValueError(f"cable command must be {self.n_actuators} finite numbers (m)")
+        command = self.limits.clamp(wanted, self._command)
+        t0 = time.perf_counter()
+        self.bus.write_goals(self._to_servo(command))
+        self._command = command
+        t1 = time.perf_counter()
+        self._present = self._from_servo(self.bus.read_present())
+        t2 = time.perf_counter()
+        reading = self._reading
+        self._step_log = {
+            "bus_write_s": t1 - t0,
+            "bus_read_s": t2 - t1,
+            "bus_s": t2 - t0,
+            "marker_age_s": None if reading is None or not np.isfinite(reading.age) else reading.age,
+            "marker_frame": None if reading is None else reading.frame,
+            "marker_why": "" if reading is None else reading.why,
+            "command_sent": [float(v) for v in command],
+            "command_clamped": bool(np.any(np.abs(command - wanted) > 1e-12)),
+            "present_delta": [float(v) for v in self._present],
+        }
+
+    # Servo units.
+    def _to_servo(self, delta: np.ndarray) -> np.ndarray:
+        angle = self.settings.direction * delta / self.settings.spool_radius  # rad
+        if self.settings.backend == "serial-bridge":
+            return self._zero + np.degrees(angle)
+        return np.rint(self._zero + angle / (2.0 * np.pi) * self.settings.ticks_per_turn)
+
+    def _from_servo(self, value: np.ndarray) -> np.ndarray:
+        offset = np.asarray(value, dtype=np.float64) - self._zero
+        if self.settings.backend == "serial-bridge":
+            angle = np.radians(offset)
+        else:
+            angle = offset / self.settings.ticks_per_turn * 2.0 * np.pi
+        return self.settings.direction * angle * self.settings.spool_radius
+
+    # Life cycle.
+    def open(self) -> None:
+        """Set up the servos, connect the markers, catch SIGINT/SIGTERM (nothing moves yet)."""
+        self._install_signals()
+        present = self.bus.open()
+        zero = self.settings.zero
+        self._zero = present.astype(np.float64) if zero == "present" else np.array(zero, float)
+        if self.settings.backend == "serial-bridge":
+            self._zero = np.asarray(present, dtype=np.float64)
+        self._command = self._from_servo(present)
+        self._present = self._command.copy()
+        self.markers.open()
+        deadline = time.monotonic() + FIRST_FRAME_WAIT_S
+        while self.markers.read().frame < 0 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        self._t0 = time.monotonic()
+        self.opened = True
+        self.event("opened", zero=[float(v) for v in self._zero], start_delta=list(self._command))
+
+    def attach_log(self, folder: str | Path) -> None:
+        """Write events to ``folder/hardware.jsonl`` from now on."""
+        self._events = open(Path(folder) / EVENTS_FILE, "a")
+        self.event("logging", **self.describe())
+
+    def event(self, name: str, **fields: Any) -> None:
+        """Append one event to the event log (if attached), flushed at once."""
+        if self._events is None:
+            return
+        line = {"event": name, "wall_time": time.time(), **fields}
+        self._events.write(json.dumps(line, default=float) + "\n")
+        self._events.flush()
+
+    def step_log(self) -> dict[str, Any]:
+        """The last period's bus and marker timings, for the step log."""
+        return dict(self._step_log)
+
+    def describe(self) -> dict[str, Any]:
+        """The robot file's settings, for run.json."""
+        s = self.settings
+        return {
+            "robot_file": str(self.file.path),
+            "backend": s.backend,
+            "protocol": self.bus.protocol,
+            "port": s.port,
+            "ids": list(s.ids),
+            "max_speed": s.max_speed,
+            "markers": self.file.markers.source,
+            "marker_address": self.file.markers.address,
+            "rate_hz": self.rate_hz,
+        }
+
+    def shutdown(self, reason: str) -> dict[str, Any]:
+        """Every cable back to 0 within the speed limit, then torque off; idempotent.
+
+        Returns what was done: the reason, the return path's length, the final command,
+        whether torque went off, and any bus error met on the way.
+        """
+        if self.shut_down is not None:
+            return self.shut_down
+        self._stopping = True  # signals no longer interrupt: the way back must finish
+        problems: list[str] = []
+        steps = 0
+        settled = False
+        start = self._command.copy()
+        if self.bus.is_open:
+            self.bus.release()
+        if self.opened and self.bus.is_open:
+            path = self.limits.path_to_zero(self._command)
+            tick = time.monotonic()
+            for command in path:
+                try:
+                    self.bus.write_goals(self._to_servo(command))
+                    self._command = command
+                    steps += 1
+                except BusError as exc:
+                    problems.append(str(exc))
+                    break
+                tick += self.dt
+                time.sleep(max(0.0, tick - time.monotonic()))
+            if not problems:
+                settled = self._settle_at_zero()
+        if self.bus.is_open:
+            try:
+                self.bus.torque_off()
+            except BusError as exc:
+                problems.append(str(exc))
+        torque_off = not self.bus.torque_on
+        try:
+            self.bus.close()
+        finally:
+            if self.markers is not None:
+                self.markers.close()
+        self.shut_down = {
+            "reason": reason,
+            "return_steps": steps,
+            "return_from": [float(v) for v in start],
+            "final_command": [float(v) for v in self._command],
+            "settled_at_zero": settled,
+            "final_present": [float(v) for v in self._present],
+            "torque_off": torque_off,
+            "problems": problems,
+        }
+        self.event("shutdown", **self.shut_down)
+        if self._events is not None:
+            self._events.close()
+            self._events = None
+        self._restore_signals()
+        return self.shut_down
+
+    def _settle_at_zero(self) -> bool:
+        """Hold the zero goal until the servos are there (2 ticks) or SETTLE_TIMEOUT_S passed."""
+        tolerance = 2.0 * 2.0 * np.pi * self.settings.spool_radius / max(
+            self.settings.ticks_per_turn, 1
+        )
+        deadline = time.monotonic() + SETTLE_TIMEOUT_S
+        zero_goal = self._to_servo(np.zeros(self.n_actuators))
+        while True:
+            try:
+                self._present = self._from_servo(self.bus.read_present())
+            except BusError:
+                return False
+            if np.max(np.abs(self._present)) <= tolerance:
+                return True
+            if time.monotonic() > deadline:
+                return False
+            try:
+                self.bus.write_goals(zero_goal)
+            except BusError:
+                return False
+            time.sleep(self.dt)
+
+    # Signals.
+    def _install_signals(self) -> None:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._old_handlers[sig] = signal.signal(sig, self._on_signal)
+            except ValueError:  # not the main thread: the caller handles stopping
+                return
+
+    def _restore_signals(self) -> None:
+        for sig, handler in self._old_handlers.items():
+            signal.signal(sig, handler)
+        self._old_handlers.clear()
+
+    def _on_signal(self, signum: int, frame: Any) -> None:
+        name = signal.Signals(signum).name
+        self._pending_signal = name
+        if not self._stopping:
+            raise SignalStop(name)
+
+    def _check_signal(self) -> None:
+        pending = getattr(self, "_pending_signal", None)
+        if pending and not self._stopping:
+            raise SignalStop(pending)
+
+    def __enter__(self) -> HardwareRobot:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.shutdown("ended")
+
+
+def open_robot(path: str | Path, scene: Scene, controller: str) -> HardwareRobot:
+    """Read a robot file, check it against the scene, and open its servos and markers.
+
+    Parameters
+    ----------
+    path : str or Path
+        The robot file.
+    scene : Scene
+        The scene of the run.
+    controller : str
+        The run's controller: ``"closed-loop"`` stops after ``lost_stop_after`` s lost.
+
+    Raises
+    ------
+    RobotFileError
+        A bad file, a cable count that does not match, a port that does not exist.
+    BusError
+        A servo that does not answer or reports an error at set-up (torque is then off).
+    """
+    robot_file = read_robot_file(path)
+    check_against_scene(robot_file, scene)
+    if len(scene.effectors) != 1:
+        raise ValueError(
+            f"the robot file tracks one marker but scene {scene.name!r} has "
+            f"{len(scene.effectors)} effectors"
+        )
+    if robot_file.actuators.backend == "dynamixel":
+        from softservo.hardware.dynamixel import DynamixelBus
+
+        bus: Any = DynamixelBus(robot_file.actuators)
+    else:
+        from softservo.hardware.serial_bridge import SerialBridge
+
+        bus = SerialBridge(robot_file.actuators)
+    if robot_file.markers.source == "zmq":
+        from softservo.hardware.markers_zmq import ZmqMarkers
+
+        markers: Any = ZmqMarkers(robot_file.markers)
+    else:
+        from softservo.hardware.markers_natnet import NatNetMarkers
+
+        markers = NatNetMarkers(robot_file.markers)
+    robot = HardwareRobot(robot_file, scene, bus, markers, controller == "closed-loop")
+    try:
+        robot.open()
+    except BaseException:
+        robot.shutdown("set-up failed")
+        raise
+    return robot

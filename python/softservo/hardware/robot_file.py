@@ -1,0 +1,328 @@
+"""The robot file: which servos, which marker stream, which control rate (``--robot``).
+
+A TOML file read with the scene's checker (`softservo.toml_check`): unknown keys and bad
+values are errors naming the file, the line and the key, and lengths are in the file's
+``length_unit``. `read_robot_file` only reads; `check_against_scene` then checks it
+against the scene (one servo per cable) and that the serial port exists, before anything
+is opened or moved. The keys are listed in docs/hardware.md.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from softservo.scene import LENGTH_UNITS, Scene
+from softservo.toml_check import SceneError, SourceText, TableReader
+
+BACKENDS = ("dynamixel", "serial-bridge")
+MARKER_SOURCES = ("zmq", "natnet")
+TOP_KEYS = ("length_unit", "actuators", "markers", "loop")
+ACTUATOR_KEYS = {
+    "dynamixel": (
+        "backend", "port", "baudrate", "ids", "spool_radius", "ticks_per_turn", "direction",
+        "zero", "max_speed", "min_displacement", "timeout_ms",
+    ),
+    "serial-bridge": (
+        "backend", "port", "baudrate", "spool_radius", "direction", "max_speed", "min_displacement", "header",
+        "zero_angle_deg", "angle_range_deg", "byte_range",
+    ),
+}  # fmt: skip
+MARKER_KEYS = (
+    "source", "address", "marker", "stale_after", "lost_stop_after", "rotation_deg",
+    "translation",
+)  # fmt: skip
+
+
+class RobotFileError(SceneError):
+    """A robot file that cannot be used as written (names file, line and key)."""
+
+
+@dataclass(frozen=True)
+class ActuatorSettings:
+    """The ``[actuators]`` table in SI units (m, m/s, ticks).
+
+    Attributes
+    ----------
+    backend : str
+        ``"dynamixel"`` or ``"serial-bridge"``.
+    port : str
+        Serial device.
+    baudrate : int
+        Bits per second.
+    ids : tuple of int
+        Dynamixel ids, one per cable in the scene's cable order (empty for serial-bridge).
+    spool_radius : float
+        Cable shortening per radian of a servo (m).
+    ticks_per_turn : int
+        Encoder ticks per turn (dynamixel).
+    direction : numpy.ndarray
+        +1 where increasing ticks (angle) pull the cable, -1 where they release it.
+    zero : str or tuple of int
+        ``"present"`` (the ticks read at start are delta = 0) or one tick count per cable.
+    max_speed : float
+        Largest cable speed (m/s).
+    min_displacement : float
+        Lowest command (m, <= 0): 0 by default, the cable never released past its start.
+    timeout_ms : float
+        Dynamixel: longest wait for a status packet (the SDK's own estimate if larger).
+    header : int
+        Serial-bridge packet header byte.
+    zero_angle_deg : numpy.ndarray
+        Serial-bridge: each servo's angle at delta = 0.
+    angle_range_deg, byte_range : tuple of float
+        Serial-bridge: angles mapped linearly onto byte values.
+    """
+
+    backend: str
+    port: str
+    baudrate: int
+    ids: tuple[int, ...]
+    spool_radius: float
+    ticks_per_turn: int
+    direction: np.ndarray
+    zero: str | tuple[int, ...]
+    max_speed: float
+    min_displacement: float = 0.0
+    timeout_ms: float = 0.0
+    header: int = 255
+    zero_angle_deg: np.ndarray | None = None
+    angle_range_deg: tuple[float, float] = (0.0, 180.0)
+    byte_range: tuple[float, float] = (0.0, 180.0)
+
+
+@dataclass(frozen=True)
+class MarkerSettings:
+    """The ``[markers]`` table (SI units).
+
+    Attributes
+    ----------
+    source : str
+        ``"zmq"`` (softservo-track / softservo emulate) or ``"natnet"`` (OptiTrack Motive).
+    address : str
+        ZeroMQ endpoint, or NatNet ``host:port`` of the data stream.
+    marker : str or int
+        The effector's marker: a name, or an index into the frame's markers.
+    stale_after : float
+        Seconds without a fresh valid frame after which the markers count as lost.
+    lost_stop_after : float
+        Closed loop alone (no model to fall back on) stops after this long lost (s).
+    rotation : numpy.ndarray
+        (3, 3) rotation from the tracker's frame to the scene's.
+    translation : numpy.ndarray
+        (3,) translation (m): p_scene = rotation @ p_tracker + translation.
+    """
+
+    source: str
+    address: str
+    marker: str | int
+    stale_after: float
+    lost_stop_after: float
+    rotation: np.ndarray
+    translation: np.ndarray
+
+    def to_scene(self, point: np.ndarray) -> np.ndarray:
+        """A tracker-frame point (m) in the scene's frame."""
+        return self.rotation @ np.asarray(point, dtype=np.float64) + self.translation
+
+
+@dataclass(frozen=True)
+class RobotFile:
+    """A robot file read (`read_robot_file`).
+
+    Attributes
+    ----------
+    path : Path
+        The file.
+    actuators : ActuatorSettings
+        Servos and bus.
+    markers : MarkerSettings
+        Marker stream.
+    rate_hz : float
+        Control rate of the real-time loop (``[loop] rate_hz``).
+    """
+
+    path: Path
+    actuators: ActuatorSettings
+    markers: MarkerSettings
+    rate_hz: float
+
+    @property
+    def n_cables(self) -> int:
+        """Cables the file drives."""
+        return int(self.actuators.direction.size)
+
+
+def read_robot_file(path: str | Path) -> RobotFile:
+    """Read and check a robot file (keys, types, units); nothing is opened.
+
+    Raises
+    ------
+    RobotFileError
+        Naming the file, the line and the key.
+    FileNotFoundError
+        When the file does not exist.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"robot file {str(path)!r} not found")
+    text = path.read_text()
+    source = SourceText(path, text)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise RobotFileError(f"{path}: not valid TOML: {err}") from None
+    try:
+        top = TableReader(data, "", source)
+        top.reject_unknown(TOP_KEYS)
+        scale = LENGTH_UNITS[top.string("length_unit", "m", choices=tuple(LENGTH_UNITS))]
+        for required in ("actuators", "markers", "loop"):
+            if required not in data:
+                raise source.error("", None, f"missing table [{required}]")
+        actuators = _read_actuators(TableReader(data["actuators"], "actuators", source), scale)
+        markers = _read_markers(TableReader(data["markers"], "markers", source), scale)
+        loop = TableReader(data["loop"], "loop", source)
+        loop.reject_unknown(("rate_hz",))
+        rate_hz = loop.number("rate_hz", positive=True)
+    except SceneError as err:
+        raise RobotFileError(str(err)) from None
+    return RobotFile(path, actuators, markers, rate_hz)
+
+
+def _int_list(t: TableReader, key: str, minimum: int, maximum: int) -> tuple[int, ...]:
+    value = t.table.get(key)
+    ok = isinstance(value, list) and value and all(
+        isinstance(v, int) and not isinstance(v, bool) and minimum <= v <= maximum for v in value
+    )
+    if not ok:
+        raise t.error(key, f"{t.label(key)} must be a list of integers in [{minimum}, {maximum}]")
+    return tuple(value)
+
+
+def _direction(t: TableReader, n: int | None) -> np.ndarray:
+    value = t.table.get("direction")
+    if value is None:
+        if n is None:
+            raise t.error(None, f"missing key {t.label('direction')!r}")
+        return np.ones(n)
+    if not (isinstance(value, list) and value and all(v in (1, -1) for v in value)):
+        raise t.error("direction", f"{t.label('direction')} must be a list of 1 or -1")
+    if n is not None and len(value) != n:
+        raise t.error(
+            "direction", f"{t.label('direction')} has {len(value)} entries but ids has {n}"
+        )
+    return np.array(value, dtype=np.float64)
+
+
+def _read_actuators(t: TableReader, scale: float) -> ActuatorSettings:
+    backend = t.string("backend", choices=BACKENDS)
+    t.reject_unknown(ACTUATOR_KEYS[backend])
+    port = t.string("port")
+    baudrate = t.integer("baudrate", 1000000 if backend == "dynamixel" else 115200, minimum=1)
+    spool = t.number("spool_radius", positive=True) * scale
+    max_speed = t.number("max_speed", positive=True) * scale
+    if not np.isfinite(max_speed):
+        raise t.error("max_speed", f"{t.label('max_speed')} must be finite")
+    lowest = t.number("min_displacement", 0.0) * scale
+    if not (np.isfinite(lowest) and lowest <= 0):
+        raise t.error("min_displacement", f"{t.label('min_displacement')} must be <= 0")
+    if backend == "dynamixel":
+        ids = _int_list(t, "ids", 0, 252)
+        if len(set(ids)) != len(ids):
+            raise t.error("ids", f"{t.label('ids')} lists an id twice: {list(ids)}")
+        direction = _direction(t, len(ids))
+        zero_raw = t.table.get("zero", "present")
+        if zero_raw == "present":
+            zero: str | tuple[int, ...] = "present"
+        elif isinstance(zero_raw, list):
+            zero = _int_list(t, "zero", -(2**31), 2**31 - 1)
+            if len(zero) != len(ids):
+                raise t.error("zero", f"{t.label('zero')} has {len(zero)} entries, ids {len(ids)}")
+        else:
+            raise t.error("zero", f'{t.label("zero")} must be "present" or a list of ticks')
+        return ActuatorSettings(
+            backend, port, baudrate, ids, spool, t.integer("ticks_per_turn", 4096, minimum=1),
+            direction, zero, max_speed, lowest, t.number("timeout_ms", 0.0),
+        )  # fmt: skip
+    direction = _direction(t, None)
+    n = direction.size
+    header = t.integer("header", 255, minimum=1)
+    if header > 255:
+        raise t.error("header", f"{t.label('header')} must be a byte (<= 255), got {header}")
+    angles = t.vector("angle_range_deg", 2, default=[0.0, 180.0])
+    byte_range = t.vector("byte_range", 2, default=[0.0, 180.0])
+    if not angles[1] > angles[0]:
+        raise t.error("angle_range_deg", f"{t.label('angle_range_deg')} must be [low, high]")
+    if not (0 <= byte_range[0] < byte_range[1] <= header - 1):
+        raise t.error(
+            "byte_range", f"{t.label('byte_range')} must be [low, high] within 0..{header - 1}"
+        )
+    zero_angle = t.vector("zero_angle_deg", n, default=[float(angles[0])] * n)
+    return ActuatorSettings(
+        backend, port, baudrate, (), spool, 0, direction, "present", max_speed, lowest, header,
+        zero_angle,
+        (float(angles[0]), float(angles[1])), (float(byte_range[0]), float(byte_range[1])),
+    )  # fmt: skip
+
+
+def _read_markers(t: TableReader, scale: float) -> MarkerSettings:
+    t.reject_unknown(MARKER_KEYS)
+    source = t.string("source", choices=MARKER_SOURCES)
+    default_address = "tcp://127.0.0.1:5555" if source == "zmq" else "127.0.0.1:1511"
+    address = t.string("address", default_address)
+    raw_marker = t.table.get("marker", 0)
+    if isinstance(raw_marker, bool) or not isinstance(raw_marker, str | int):
+        raise t.error("marker", f"{t.label('marker')} must be a marker name or an index")
+    if isinstance(raw_marker, int) and raw_marker < 0:
+        raise t.error("marker", f"{t.label('marker')} must be an index >= 0")
+    rotation = Rotation.from_euler(
+        "xyz", t.vector("rotation_deg", default=[0.0, 0.0, 0.0]), degrees=True
+    ).as_matrix()
+    return MarkerSettings(
+        source=source,
+        address=address,
+        marker=raw_marker,
+        stale_after=t.number("stale_after", 0.05, positive=True),
+        lost_stop_after=t.number("lost_stop_after", 0.5, positive=True),
+        rotation=rotation,
+        translation=t.vector("translation", default=[0.0, 0.0, 0.0]) * scale,
+    )
+
+
+def check_against_scene(robot: RobotFile, scene: Scene) -> None:
+    """Check the file fits the scene and its port exists (before anything is opened).
+
+    Raises
+    ------
+    RobotFileError
+        A cable count that differs from the scene's, or a serial port that does not exist.
+    """
+    n_scene = len(scene.cables)
+    if robot.n_cables != n_scene:
+        what = "ids" if robot.actuators.backend == "dynamixel" else "direction"
+        source = SourceText(robot.path, robot.path.read_text())
+        raise RobotFileError(
+            str(
+                source.error(
+                    "actuators",
+                    what,
+                    f"[actuators] {what} has {robot.n_cables} entries but scene "
+                    f"{scene.name!r} has {n_scene} cables "
+                    f"({', '.join(c.name for c in scene.cables)})",
+                )
+            )
+        )
+    port = Path(robot.actuators.port)
+    if not port.exists():
+        source = SourceText(robot.path, robot.path.read_text())
+        raise RobotFileError(
+            str(
+                source.error(
+                    "actuators", "port", f"[actuators] port {str(port)!r} does not exist"
+                )
+            )
+        )

@@ -1,0 +1,77 @@
+"""What keeps a soft robot from tearing: command limits, the way back to zero, loss timing."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+class CommandLimits:
+    """Clamps cable commands to [min_displacement, max_displacement] and to ``max_speed``.
+
+    Parameters
+    ----------
+    max_displacement : numpy.ndarray
+        Per cable (m); ``inf`` where the scene gives none.
+    max_speed : float
+        Largest cable speed (m/s).
+    period : float
+        Control period (s).
+    min_displacement : float
+        Lowest command (m); 0: a cable is never released past where it started.
+
+    Examples
+    --------
+    >>> limits = CommandLimits(np.array([0.02, 0.02]), max_speed=0.05, period=0.1)
+    >>> limits.clamp(np.array([0.03, -0.01]), np.zeros(2))
+    array([0.005, 0.   ])
+    """
+
+    def __init__(
+        self,
+        max_displacement: np.ndarray,
+        max_speed: float,
+        period: float,
+        min_displacement: float = 0.0,
+    ) -> None:
+        self.min_displacement = float(min_displacement)
+        self.max_displacement = np.asarray(max_displacement, dtype=np.float64)
+        self.max_speed = float(max_speed)
+        self.period = float(period)
+
+    @property
+    def max_step(self) -> float:
+        """Largest change of a cable per period (m)."""
+        return self.max_speed * self.period
+
+    def clamp(self, command: np.ndarray, previous: np.ndarray) -> np.ndarray:
+        """The command within range and within one period's travel of ``previous``."""
+        inside = np.clip(
+            np.asarray(command, dtype=np.float64), self.min_displacement, self.max_displacement
+        )
+        step = self.max_step
+        return np.clip(inside, previous - step, previous + step)
+
+    def path_to_zero(self, current: np.ndarray) -> list[np.ndarray]:
+        """Commands, one per period, that bring every cable from ``current`` to 0 at max speed."""
+        current = np.asarray(current, dtype=np.float64)
+        distance = float(np.max(np.abs(current))) if current.size else 0.0
+        n = max(1, math.ceil(distance / self.max_step - 1e-9)) if distance > 0 else 1
+        return [current * (1.0 - (k + 1) / n) for k in range(n)]
+
+
+class LossTimer:
+    """How long the markers have been lost (s), from a clock the caller passes in."""
+
+    def __init__(self) -> None:
+        self.since: float | None = None
+
+    def update(self, valid: bool, now: float) -> float:
+        """Book one reading; return the time lost so far (0 while valid)."""
+        if valid:
+            self.since = None
+            return 0.0
+        if self.since is None:
+            self.since = now
+        return now - self.since

@@ -1,0 +1,107 @@
+"""Marker sources: NatNet frames from an emulator on 127.0.0.1, ZeroMQ frames, staleness."""
+
+from __future__ import annotations
+
+import socket
+import struct
+import time
+
+import numpy as np
+import pytest
+
+from softservo.hardware.markers_natnet import NatNetMarkers, decode_frame, encode_frame
+from softservo.hardware.robot_file import MarkerSettings
+
+from .conftest import free_port
+
+
+def settings(source, address, marker, stale_after=0.2, rotation=np.eye(3)):
+    return MarkerSettings(source, address, marker, stale_after, 0.5, rotation, np.zeros(3))
+
+
+def handmade_frame(frame: int) -> bytes:
+    """A NatNet 3.x frame built field by field from the packet description."""
+    body = struct.pack("<i", frame)
+    body += struct.pack("<i", 2)  # two marker sets
+    body += b"Effector\0" + struct.pack("<i", 2) + struct.pack("<6f", 0.1, 0.2, 0.3, 0, 0, 0)
+    body += b"all\0" + struct.pack("<i", 0)
+    body += struct.pack("<i", 1) + struct.pack("<3f", 9, 9, 9)  # one unlabelled marker
+    body += struct.pack("<i", 1) + struct.pack("<i7ffh", 5, 1, 2, 3, 0, 0, 0, 1, 0.001, 1)
+    body += struct.pack("<i", 0)  # skeletons
+    body += struct.pack("<i", 2)  # labelled markers: id 7 seen, id 8 occluded
+    body += struct.pack("<i4fhf", 7, 0.4, 0.5, 0.6, 0.01, 0, 0.0)
+    body += struct.pack("<i4fhf", 8, 0.0, 0.0, 0.0, 0.01, 1, 0.0)
+    body += struct.pack("<i", 0) + struct.pack("<i", 0)  # force plates, devices
+    return struct.pack("<HH", 7, len(body)) + body
+
+
+def test_decode_a_handmade_natnet_frame():
+    frame = decode_frame(handmade_frame(42))
+    assert frame.frame == 42
+    np.testing.assert_allclose(frame.marker_sets["Effector"][0], [0.1, 0.2, 0.3], rtol=1e-6)
+    np.testing.assert_allclose(frame.labeled[7][0], [0.4, 0.5, 0.6], rtol=1e-6)
+    assert frame.labeled[7][1] is False and frame.labeled[8][1] is True
+    assert decode_frame(struct.pack("<HH", 1, 0)) is None  # not a frame of data
+    with pytest.raises(ValueError, match="malformed NatNet"):
+        decode_frame(handmade_frame(1)[:30])
+
+
+def test_natnet_stream_on_loopback_newest_frame_and_staleness():
+    port = free_port()
+    rot = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    source = NatNetMarkers(settings("natnet", f"127.0.0.1:{port}", "Effector", 0.15, rot))
+    labelled = NatNetMarkers(settings("natnet", f"127.0.0.1:{port}", 8))
+    source.open()
+    sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        assert not source.read().valid and source.read().frame == -1
+        for k in range(5):  # a burst: only the newest counts
+            sender.sendto(encode_frame(k, {"Effector": [[0.01 * k, 0.0, 0.1]]}), ("127.0.0.1", port))
+        sender.sendto(b"\x07\x00garbage", ("127.0.0.1", port))
+        time.sleep(0.05)
+        reading = source.read()
+        assert reading.valid and reading.frame == 4
+        np.testing.assert_allclose(reading.position, [0.0, 0.04, 0.1], atol=1e-7)
+        assert source.bad_packets == 1
+        time.sleep(0.2)
+        stale = source.read()
+        assert not stale.valid and "stale" in stale.why
+        sender.sendto(encode_frame(5, {"Effector": [[0.0, 0.0, 0.0]]}), ("127.0.0.1", port))
+        time.sleep(0.05)
+        assert source.read().why == "marker not seen"
+    finally:
+        source.close()
+        sender.close()
+    frame = decode_frame(handmade_frame(3))
+    assert labelled._pick(frame)[1:] == (False, "marker occluded")
+
+
+def test_zmq_source_reads_the_newest_frame_and_goes_stale():
+    from camera_tracking.frame_result import FrameResult
+    from camera_tracking.streaming import MarkerPublisher
+    from camera_tracking.tracking import MarkerEstimate
+
+    from softservo.hardware.markers_zmq import ZmqMarkers
+
+    publisher = MarkerPublisher("tcp://127.0.0.1:*")
+    source = ZmqMarkers(settings("zmq", publisher.address, "top", 0.15))
+    source.open()
+    try:
+        deadline = time.monotonic() + 5
+        k = 0
+        while source.read().frame < 0 and time.monotonic() < deadline:
+            marker = MarkerEstimate("top", np.array([0.0, 0.0, 0.1 + k]), 2, 0.1, True, 0.0)
+            publisher.publish(FrameResult(k, 0.0, (marker,), np.zeros((0, 3)), {}))
+            k += 1
+            time.sleep(0.02)
+        for j in range(k, k + 5):
+            marker = MarkerEstimate("top", np.array([0.0, 0.0, float(j)]), 2, 0.1, True, 0.0)
+            publisher.publish(FrameResult(j, 0.0, (marker,), np.zeros((0, 3)), {}))
+        time.sleep(0.05)
+        reading = source.read()
+        assert reading.valid and reading.frame == k + 4 and reading.position[2] == k + 4
+        time.sleep(0.2)
+        assert not source.read().valid
+    finally:
+        source.close()
+        publisher.close()
