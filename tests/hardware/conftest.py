@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import signal
@@ -96,7 +97,7 @@ def assert_safe_end(emulator: Emulator, max_step_ticks: float) -> dict:
     assert last["goal"] == last["start"], last
     assert not any(last["torque"]), last
     goals = [r["goal"] for r in records if r["instruction"] == "sync_write"]
-    for before, after in zip(goals, goals[1:], strict=False):
+    for before, after in itertools.pairwise(goals):
         assert max(abs(a - b) for a, b in zip(before, after, strict=True)) <= max_step_ticks
     return last
 

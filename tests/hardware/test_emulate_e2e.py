@@ -81,7 +81,9 @@ def test_closed_loop_through_emulate_matches_the_in_process_robot(scene, tmp_pat
     plant = make_simulated_robot(scene, sensor="ideal", dt=1.0 / RATE, seed=0)
     sim = run_experiment(spec, scene, tmp_path / "sim", plant=plant, progress=False, plots=False)
     sim = sim.summary
-    print(f"mean error: through emulate {hw['mean_error_mm']:.4f} mm, in process {sim['mean_error_mm']:.4f} mm")
+    print(
+        f"mean error: through emulate {hw['mean_error_mm']:.4f} mm, in process {sim['mean_error_mm']:.4f} mm"
+    )
     assert abs(hw["mean_error_mm"] - sim["mean_error_mm"]) < 0.1, (hw, sim)
     lines = (tmp_path / "hw" / "steps.jsonl").read_text().splitlines()
     frames = [json.loads(line)["marker_frame"] for line in lines]
@@ -117,7 +119,9 @@ def test_missing_servo_is_an_error_before_anything_moves(scene, tmp_path):
         assert done.returncode == 2
         assert "servo 3 does not answer" in done.stderr and "Traceback" not in done.stderr
         records = emulator.records()
-        assert not any(r["instruction"] == "sync_write" and r["goal"] != r["start"] for r in records)
+        assert not any(
+            r["instruction"] == "sync_write" and r["goal"] != r["start"] for r in records
+        )
         assert not any(records[-1]["torque"]) if records else True
     finally:
         emulator.close()

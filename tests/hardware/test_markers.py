@@ -15,7 +15,8 @@ from softservo.hardware.robot_file import MarkerSettings
 from .conftest import free_port
 
 
-def settings(source, address, marker, stale_after=0.2, rotation=np.eye(3)):
+def settings(source, address, marker, stale_after=0.2, rotation=None):
+    rotation = np.eye(3) if rotation is None else rotation
     return MarkerSettings(source, address, marker, stale_after, 0.5, rotation, np.zeros(3))
 
 
@@ -56,7 +57,9 @@ def test_natnet_stream_on_loopback_newest_frame_and_staleness():
     try:
         assert not source.read().valid and source.read().frame == -1
         for k in range(5):  # a burst: only the newest counts
-            sender.sendto(encode_frame(k, {"Effector": [[0.01 * k, 0.0, 0.1]]}), ("127.0.0.1", port))
+            sender.sendto(
+                encode_frame(k, {"Effector": [[0.01 * k, 0.0, 0.1]]}), ("127.0.0.1", port)
+            )
         sender.sendto(b"\x07\x00garbage", ("127.0.0.1", port))
         time.sleep(0.05)
         reading = source.read()
@@ -80,7 +83,6 @@ def test_zmq_source_reads_the_newest_frame_and_goes_stale():
     from camera_tracking.frame_result import FrameResult
     from camera_tracking.streaming import MarkerPublisher
     from camera_tracking.tracking import MarkerEstimate
-
     from softservo.hardware.markers_zmq import ZmqMarkers
 
     publisher = MarkerPublisher("tcp://127.0.0.1:*")

@@ -14,12 +14,12 @@ import pytest
 
 pytest.importorskip("dynamixel_sdk")
 
-from softservo.emulator import protocol2 as p2  # noqa: E402
-from softservo.emulator.servos import ServoBus  # noqa: E402
-from softservo.hardware.dynamixel import DynamixelBus  # noqa: E402
-from softservo.hardware.robot_file import ActuatorSettings  # noqa: E402
+from softservo.emulator import protocol2 as p2
+from softservo.emulator.servos import ServoBus
+from softservo.hardware.dynamixel import DynamixelBus
+from softservo.hardware.robot_file import ActuatorSettings
 
-from .decoder import crc16_bitwise, decode, split  # noqa: E402
+from .decoder import crc16_bitwise, decode, split
 
 
 class LoopbackPort:

@@ -78,7 +78,10 @@ def test_cable_count_and_port_are_checked_against_the_scene(tmp_path):
 @pytest.mark.parametrize(
     ("edit", "message"),
     [
-        (("baudrate = 1000000", "baudrate = 1000000\nparity = 1"), "unknown key '[actuators] parity'"),
+        (
+            ("baudrate = 1000000", "baudrate = 1000000\nparity = 1"),
+            "unknown key '[actuators] parity'",
+        ),
         (("ids = [1, 2, 3, 4]", "ids = [1, 2, 3]"), "direction has 4 entries but ids has 3"),
         (('port = "/dev/null"', 'port = "/dev/nonexistent-tty"'), "does not exist"),
     ],

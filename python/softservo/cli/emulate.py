@@ -32,9 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="ADDRESS",
         help="ZeroMQ endpoint the markers are published on (tcp://127.0.0.1:5555)",
     )
-    parser.add_argument(
-        "--rate", type=positive_float, default=30.0, help="control rate, Hz (30)"
-    )
+    parser.add_argument("--rate", type=positive_float, default=30.0, help="control rate, Hz (30)")
     parser.add_argument(
         "--sensor",
         choices=("ideal", "camera"),
@@ -91,7 +89,9 @@ def main(args: argparse.Namespace) -> int:
         try:
             ids = [int(v) for v in args.ids.split(",") if v.strip()]
         except ValueError:
-            raise CliError(f"--ids must be integers separated by commas, got {args.ids!r}") from None
+            raise CliError(
+                f"--ids must be integers separated by commas, got {args.ids!r}"
+            ) from None
     loss = parse_loss(args.loss) if args.loss else ()
     robot = make_simulated_robot(
         args.scene, sensor=args.sensor, dt=1.0 / args.rate, seed=args.seed, loss=list(loss)

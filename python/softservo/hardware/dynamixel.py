@@ -50,7 +50,7 @@ class _StuffingPacketHandler(Protocol2PacketHandler):
     one stuffs the caller's list in place.
     """
 
-    def addStuffing(self, packet: list[int]) -> list[int]:  # noqa: N802 - the SDK's name
+    def addStuffing(self, packet: list[int]) -> list[int]:
         stuffed = super().addStuffing(list(packet))
         packet[:] = stuffed
         return packet
@@ -63,7 +63,7 @@ class _PortWithTimeout(PortHandler):
         super().__init__(port_name)
         self.minimum_timeout_ms = float(timeout_ms)
 
-    def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802 - the SDK's name
+    def setPacketTimeout(self, packet_length: int) -> None:
         super().setPacketTimeout(packet_length)
         self.packet_timeout = max(self.packet_timeout, self.minimum_timeout_ms)
 
@@ -71,7 +71,7 @@ class _PortWithTimeout(PortHandler):
 class _SyncReadKeepingErrors(GroupSyncRead):
     """GroupSyncRead that also keeps each status packet's error byte (the SDK drops it)."""
 
-    def rxPacket(self) -> int:  # noqa: N802 - the SDK's name
+    def rxPacket(self) -> int:
         self.last_result = False
         self.errors: dict[int, int] = {}
         self.answered: list[int] = []

@@ -74,7 +74,7 @@ def decode_frame(packet: bytes) -> NatNetFrame | None:
     """
     if len(packet) < 4:
         raise ValueError("NatNet packet shorter than its header")
-    message, size = struct.unpack_from("<HH", packet)
+    message, _size = struct.unpack_from("<HH", packet)
     if message != FRAME_OF_DATA:
         return None
     try:
@@ -130,7 +130,9 @@ def _parse_address(address: str) -> tuple[str, int]:
     try:
         return host or "0.0.0.0", int(port)
     except ValueError:
-        raise ValueError(f"[markers] address must be host:port for natnet, got {address!r}") from None
+        raise ValueError(
+            f"[markers] address must be host:port for natnet, got {address!r}"
+        ) from None
 
 
 class NatNetMarkers:

@@ -131,7 +131,9 @@ class HardwareRobot:
             "bus_write_s": t1 - t0,
             "bus_read_s": t2 - t1,
             "bus_s": t2 - t0,
-            "marker_age_s": None if reading is None or not np.isfinite(reading.age) else reading.age,
+            "marker_age_s": None
+            if reading is None or not np.isfinite(reading.age)
+            else reading.age,
             "marker_frame": None if reading is None else reading.frame,
             "marker_why": "" if reading is None else reading.why,
             "command_sent": [float(v) for v in command],
@@ -265,8 +267,8 @@ class HardwareRobot:
 
     def _settle_at_zero(self) -> bool:
         """Hold the zero goal until the servos are there (2 ticks) or SETTLE_TIMEOUT_S passed."""
-        tolerance = 2.0 * 2.0 * np.pi * self.settings.spool_radius / max(
-            self.settings.ticks_per_turn, 1
+        tolerance = (
+            2.0 * 2.0 * np.pi * self.settings.spool_radius / max(self.settings.ticks_per_turn, 1)
         )
         deadline = time.monotonic() + SETTLE_TIMEOUT_S
         zero_goal = self._to_servo(np.zeros(self.n_actuators))

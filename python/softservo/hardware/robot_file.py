@@ -28,7 +28,8 @@ ACTUATOR_KEYS = {
         "zero", "max_speed", "min_displacement", "timeout_ms",
     ),
     "serial-bridge": (
-        "backend", "port", "baudrate", "spool_radius", "direction", "max_speed", "min_displacement", "header",
+        "backend", "port", "baudrate", "spool_radius", "direction", "max_speed",
+        "min_displacement", "header",
         "zero_angle_deg", "angle_range_deg", "byte_range",
     ),
 }  # fmt: skip
@@ -195,8 +196,13 @@ def read_robot_file(path: str | Path) -> RobotFile:
 
 def _int_list(t: TableReader, key: str, minimum: int, maximum: int) -> tuple[int, ...]:
     value = t.table.get(key)
-    ok = isinstance(value, list) and value and all(
-        isinstance(v, int) and not isinstance(v, bool) and minimum <= v <= maximum for v in value
+    ok = (
+        isinstance(value, list)
+        and value
+        and all(
+            isinstance(v, int) and not isinstance(v, bool) and minimum <= v <= maximum
+            for v in value
+        )
     )
     if not ok:
         raise t.error(key, f"{t.label(key)} must be a list of integers in [{minimum}, {maximum}]")
@@ -320,9 +326,5 @@ def check_against_scene(robot: RobotFile, scene: Scene) -> None:
     if not port.exists():
         source = SourceText(robot.path, robot.path.read_text())
         raise RobotFileError(
-            str(
-                source.error(
-                    "actuators", "port", f"[actuators] port {str(port)!r} does not exist"
-                )
-            )
+            str(source.error("actuators", "port", f"[actuators] port {str(port)!r} does not exist"))
         )

@@ -27,7 +27,9 @@ def angles_to_bytes(angles_deg: np.ndarray, settings: ActuatorSettings) -> bytes
     """
     lo_a, hi_a = settings.angle_range_deg
     lo_b, hi_b = settings.byte_range
-    scaled = lo_b + (np.asarray(angles_deg, dtype=np.float64) - lo_a) * (hi_b - lo_b) / (hi_a - lo_a)
+    scaled = lo_b + (np.asarray(angles_deg, dtype=np.float64) - lo_a) * (hi_b - lo_b) / (
+        hi_a - lo_a
+    )
     return bytes(int(v) for v in np.clip(np.rint(scaled), lo_b, hi_b))
 
 
