@@ -14,7 +14,7 @@ import sys
 import threading
 from pathlib import Path
 
-from softservo.cli.common import CliError, positive_float, positive_int
+from softservo.cli.common import CliError, from_options, positive_float, positive_int
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="ADDRESS",
         help="ZeroMQ endpoint the markers are published on (tcp://127.0.0.1:5555)",
     )
-    parser.add_argument("--rate", type=positive_float, default=30.0, help="control rate, Hz (30)")
+    parser.add_argument("--rate", type=positive_float, default=15.0, help="control rate, Hz (15)")
     parser.add_argument(
         "--sensor",
         choices=("ideal", "camera"),
@@ -83,7 +83,6 @@ def main(args: argparse.Namespace) -> int:
     from softservo.experiments.spec import parse_loss
     from softservo.plant import make_simulated_robot
 
-    faults = [Fault.parse(text) for text in args.fault]
     ids = None
     if args.ids is not None:
         try:
@@ -92,10 +91,12 @@ def main(args: argparse.Namespace) -> int:
             raise CliError(
                 f"--ids must be integers separated by commas, got {args.ids!r}"
             ) from None
-    loss = parse_loss(args.loss) if args.loss else ()
-    robot = make_simulated_robot(
-        args.scene, sensor=args.sensor, dt=1.0 / args.rate, seed=args.seed, loss=list(loss)
-    )
+    with from_options():
+        faults = [Fault.parse(text) for text in args.fault]
+        loss = parse_loss(args.loss) if args.loss else ()
+        robot = make_simulated_robot(
+            args.scene, sensor=args.sensor, dt=1.0 / args.rate, seed=args.seed, loss=list(loss)
+        )
     try:
         emulator = EmulatedRobot(
             robot, args.publish, serial=args.serial, ids=ids, faults=faults, record=args.record,

@@ -264,7 +264,8 @@ def _main(args: argparse.Namespace) -> int:
         from softservo.hardware import HardwareStop, open_robot
 
         try:
-            robot = open_robot(args.robot, scene, spec.controller)
+            with from_options():
+                robot = open_robot(args.robot, scene, spec.controller)
         except HardwareStop as exc:
             raise CliError(f"{exc} (nothing moved; torque is off)") from None
     try:
