@@ -10,10 +10,11 @@ rate it prints the model step (solve + Ĵ + compliance), the bus round trip (one
 + one sync read of 4 servos), the marker age when the controller used it (median and 99th
 percentile) and the deadline misses per 1,000 steps (a step whose read + control + bus
 outlasted its period). Baseline in the same run: the same controller paced at the same rate
-on the in-process simulated robot (``softservo run --realtime``: no bus, no stream).
+on the in-process simulated robot, also on the model's mesh (``softservo run --realtime``:
+no bus, no stream; its compute excludes the plant step, which hardware does by itself).
 
-The emulated robot's plant runs on the model's mesh (``[plant] mesh = diamond.vtu``): the
-default fine plant needs tens of ms per step, so at 100 Hz it, not the control loop,
+The emulated robot's plant runs on the model's mesh (``softservo emulate --fast-plant``):
+the default fine plant needs tens of ms per step, so at 100 Hz it, not the control loop,
 would set the marker age. Everything runs on this machine: the emulator's plant competes
 with the controller for the same cores, and other work on a shared machine shows as
 misses.
@@ -24,7 +25,6 @@ from __future__ import annotations
 import argparse
 import json
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -35,31 +35,18 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-REPO = Path(__file__).resolve().parents[1]
+import softservo
+from softservo.experiments import ExperimentSpec, run_experiment
+from softservo.plant import make_simulated_robot
+
 SOFTSERVO = str(Path(sys.executable).parent / "softservo")
 console = Console(width=120)
 
 
-def quick_plant_scene(folder: Path) -> Path:
-    mesh = REPO / "meshes" / "diamond.vtu"
-    text = (REPO / "meshes" / "diamond.toml").read_text()
-    text = text.replace('file = "diamond.vtu"', f'file = "{mesh}"')
-    text = text.replace('mesh = "diamond_fine.vtu"', f'mesh = "{mesh}"')
-    path = folder / "diamond.toml"
-    path.write_text(text)
-    return path
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def start_emulator(scene: Path, folder: Path, rate: float) -> subprocess.Popen:
-    address = f"tcp://127.0.0.1:{free_port()}"
-    argv = [SOFTSERVO, "emulate", str(scene), "--rate", f"{rate:g}", "--sensor", "ideal"]
-    argv += ["--publish", address, "--robot-file", str(folder / "emulated.toml")]
+def start_emulator(scene: str, folder: Path, rate: float) -> subprocess.Popen:
+    argv = [SOFTSERVO, "emulate", scene, "--rate", f"{rate:g}", "--sensor", "ideal"]
+    argv += ["--fast-plant", "--publish", "tcp://127.0.0.1:*"]  # the port bound is in the file
+    argv += ["--robot-file", str(folder / "emulated.toml")]
     process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     for line in process.stdout:
         if line.startswith("robot file:"):
@@ -109,20 +96,24 @@ def run(argv: list[str]) -> dict:
     return json.loads(done.stdout)
 
 
-def measure(scene: Path, work: Path, rate: float, steps: int) -> dict:
+def measure(scene: str, work: Path, rate: float, steps: int) -> dict:
     common = ["--controller", "closed-loop", "--steps", str(steps), "--settle", "20"]
     common += ["--json", "--quiet", "--no-plots"]
     emulator = start_emulator(scene, work, rate)
     try:
         out = work / f"hw-{rate:g}"
-        hw = run([SOFTSERVO, "run", str(scene), "--robot", str(work / "emulated.toml"),
+        hw = run([SOFTSERVO, "run", scene, "--robot", str(work / "emulated.toml"),
                   "--out", str(out), *common])  # fmt: skip
         hardware = figures(out, hw)
     finally:
         stop(emulator)
     out = work / f"sim-{rate:g}"
-    sim = run([SOFTSERVO, "run", str(scene), "--realtime", f"{rate:g}", "--out", str(out), *common])
-    return {"rate_hz": rate, "emulated": hardware, "baseline_in_process": figures(out, sim)}
+    scene_obj = softservo.find_scene(scene)
+    coarse = {"plant": {"mesh": str(scene_obj.mesh_file)}}  # as --fast-plant
+    plant = make_simulated_robot(scene_obj, "ideal", 1.0 / rate, 0, overrides=coarse)
+    spec = ExperimentSpec(controller="closed-loop", steps=steps, settle_steps=20, realtime_hz=rate)
+    sim = run_experiment(spec, scene_obj, out, plant=plant, progress=False, plots=False)
+    return {"rate_hz": rate, "emulated": hardware, "baseline_in_process": figures(out, sim.summary)}
 
 
 def table(results: list[dict]) -> Table:
@@ -153,7 +144,7 @@ def main() -> int:
     steps = 300 if args.quick else args.steps
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        scene = quick_plant_scene(work)
+        scene = "diamond"
         started = time.perf_counter()
         first = measure(scene, work, 100.0, steps)
         top = 1e3 / first["emulated"]["model_ms"][0]

@@ -54,3 +54,51 @@ def test_serial_bridge_sends_header_then_one_byte_per_cable():
         bridge.close()
     finally:
         link.close()
+
+
+class StillMarkers:
+    """A marker source that always sees the effector at one place."""
+
+    def open(self) -> None:
+        pass
+
+    def read(self):
+        from softservo.hardware.markers import MarkerReading
+
+        return MarkerReading(np.array([0.0, 0.0, 0.1]), True, 0.001, 1)
+
+    def close(self) -> None:
+        pass
+
+
+def test_robot_on_the_serial_bridge_clamps_and_returns_to_zero(tmp_path):
+    import softservo
+    from softservo.hardware.robot import HardwareRobot
+    from softservo.hardware.robot_file import read_robot_file
+
+    link = PtyLink()
+    try:
+        path = tmp_path / "bridge.toml"
+        path.write_text(
+            'length_unit = "mm"\n[actuators]\nbackend = "serial-bridge"\n'
+            f'port = "{link.path}"\nspool_radius = 10.0\ndirection = [1, 1, 1, -1]\n'
+            "max_speed = 100.0\nzero_angle_deg = [90.0, 90.0, 90.0, 90.0]\n"
+            '[markers]\nsource = "zmq"\n[loop]\nrate_hz = 50\n'
+        )
+        scene = softservo.find_scene("diamond")
+        robot = HardwareRobot(read_robot_file(path), scene, None, StillMarkers(), False)
+        robot.bus = SerialBridge(robot.settings)
+        robot.open()
+        assert robot.read().valid
+        # 2 mm per period at 100 mm/s and 50 Hz: a 5 mm command is clamped to 2 mm
+        robot.send(np.array([0.005, 0.0, -0.001, 0.001]))
+        packet = os.read(link.master, 64)
+        angle = np.degrees(0.002 / 0.010)
+        assert list(packet) == [255, round(90 + angle), 90, 90, round(90 - np.degrees(0.1))]
+        assert robot.step_log()["command_clamped"]
+        done = robot.shutdown("completed")
+        assert done["final_command"] == [0.0, 0.0, 0.0, 0.0] and done["torque_off"]
+        tail = os.read(link.master, 256)
+        assert list(tail[-5:]) == [255, 90, 90, 90, 90]
+    finally:
+        link.close()

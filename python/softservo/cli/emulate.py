@@ -40,6 +40,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="the simulated robot's sensor: virtual cameras tracked (camera) or markers "
         "plus noise (ideal)",
     )
+    parser.add_argument(
+        "--fast-plant",
+        action="store_true",
+        help="the simulated robot on the model's mesh (keeps up at 100 Hz; the default fine "
+        "mesh needs tens of ms per period)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="noise seed (0)")
     parser.add_argument(
         "--loss", default=None, metavar="A:B,...", help="occlude the markers at these steps"
@@ -78,6 +84,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     """Run ``softservo emulate``."""
+    from softservo import find_scene
     from softservo.emulator.robot import EmulatedRobot
     from softservo.emulator.servos import Fault
     from softservo.experiments.spec import parse_loss
@@ -94,8 +101,10 @@ def main(args: argparse.Namespace) -> int:
     with from_options():
         faults = [Fault.parse(text) for text in args.fault]
         loss = parse_loss(args.loss) if args.loss else ()
+        scene = find_scene(args.scene)
+        overrides = {"plant": {"mesh": str(scene.mesh_file)}} if args.fast_plant else None
         robot = make_simulated_robot(
-            args.scene, sensor=args.sensor, dt=1.0 / args.rate, seed=args.seed, loss=list(loss)
+            scene, args.sensor, 1.0 / args.rate, args.seed, list(loss), overrides
         )
     try:
         emulator = EmulatedRobot(

@@ -269,9 +269,12 @@ def _read_actuators(t: TableReader, scale: float) -> ActuatorSettings:
         )
     zero_angle = t.vector("zero_angle_deg", n, default=[float(angles[0])] * n)
     return ActuatorSettings(
-        backend, port, baudrate, (), spool, 0, direction, "present", max_speed, lowest, header,
-        zero_angle,
-        (float(angles[0]), float(angles[1])), (float(byte_range[0]), float(byte_range[1])),
+        backend, port, baudrate, (), spool, 0, direction, "present", max_speed,
+        min_displacement=lowest,
+        header=header,
+        zero_angle_deg=zero_angle,
+        angle_range_deg=(float(angles[0]), float(angles[1])),
+        byte_range=(float(byte_range[0]), float(byte_range[1])),
     )  # fmt: skip
 
 
