@@ -4,7 +4,7 @@
 (docs/hardware.md) through `HardwareRobot`, a `softservo.interface.RobotInterface`.
 """
 
-from softservo.hardware.errors import BusError, HardwareStop, MarkersLostStop, SignalStop
+from softservo.hardware.errors import BusError, HardwareStop, MarkersLostStop
 from softservo.hardware.robot import HardwareRobot, open_robot
 from softservo.hardware.robot_file import RobotFile, RobotFileError, read_robot_file
 
@@ -15,7 +15,6 @@ __all__ = [
     "MarkersLostStop",
     "RobotFile",
     "RobotFileError",
-    "SignalStop",
     "open_robot",
     "read_robot_file",
 ]

@@ -23,11 +23,3 @@ class BusError(HardwareStop):
 
 class MarkersLostStop(HardwareStop):
     """Closed loop alone lost its markers for longer than ``lost_stop_after``."""
-
-
-class SignalStop(KeyboardInterrupt):
-    """SIGINT or SIGTERM asked the run to stop (a KeyboardInterrupt, as Ctrl-C is)."""
-
-    def __init__(self, signal_name: str) -> None:
-        super().__init__(signal_name)
-        self.signal_name = signal_name

@@ -7,22 +7,26 @@ older than ``stale_after``. With closed loop alone (no model to fall back on) ma
 longer than ``lost_stop_after`` stop the run (`MarkersLostStop`).
 
 `shutdown(reason)` ends every run, whatever ended it (last step, error, SIGINT, SIGTERM):
-every cable goes back to delta = 0 at ``max_speed``, one command per period, then torque
-goes off. Events (open, stop, shutdown) go to ``hardware.jsonl`` in the run folder as they
-happen.
+every cable goes back to delta = 0 at ``max_speed``, one command per period, the zero goal
+is held until the servos read back there, then torque goes off. The runner calls it with
+signals held, so a second Ctrl-C cannot cut it short. Events (open, shutdown) go to
+``hardware.jsonl`` in the run folder as they happen.
 """
 
 from __future__ import annotations
 
 import json
 import signal
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
 
-from softservo.hardware.errors import BusError, MarkersLostStop, SignalStop
+from softservo.hardware.errors import BusError, MarkersLostStop
 from softservo.hardware.markers import MarkerReading
 from softservo.hardware.robot_file import RobotFile, check_against_scene, read_robot_file
 from softservo.hardware.safety import CommandLimits, LossTimer
@@ -78,8 +82,6 @@ class HardwareRobot:
         self._step_log: dict[str, Any] = {}
         self._events: IO[str] | None = None
         self._t0 = time.monotonic()
-        self._old_handlers: dict[int, Any] = {}
-        self._stopping = False
         self.opened = False
         self.shut_down: dict[str, Any] | None = None
 
@@ -101,7 +103,6 @@ class HardwareRobot:
 
     def read(self) -> Measurement:
         """The newest marker frame (``valid`` False when lost, stale or invalid)."""
-        self._check_signal()
         reading = self.markers.read()
         self._reading = reading
         now = time.monotonic() - self._t0
@@ -115,7 +116,6 @@ class HardwareRobot:
 
     def send(self, cable_displacement: np.ndarray) -> None:
         """Clamp, write the goal positions, read the present positions (one period's bus work)."""
-        self._check_signal()
         wanted = np.asarray(cable_displacement, dtype=np.float64).reshape(-1)
         if wanted.shape != (self.n_actuators,) or not np.isfinite(wanted).all():
             raise ValueError(f"cable command must be {self.n_actuators} finite numbers (m)")
@@ -158,8 +158,15 @@ class HardwareRobot:
 
     # Life cycle.
     def open(self) -> None:
-        """Set up the servos, connect the markers, catch SIGINT/SIGTERM (nothing moves yet)."""
-        self._install_signals()
+        """Set up the servos and connect the markers (nothing moves yet).
+
+        Meanwhile SIGTERM, like Ctrl-C, raises KeyboardInterrupt, so that the caller can
+        switch torque off (`open_robot` does); during a run the runner handles signals.
+        """
+        with _terminate_as_interrupt():
+            self._open()
+
+    def _open(self) -> None:
         present = self.bus.open()
         zero = self.settings.zero
         self._zero = present.astype(np.float64) if zero == "present" else np.array(zero, float)
@@ -215,7 +222,6 @@ class HardwareRobot:
         """
         if self.shut_down is not None:
             return self.shut_down
-        self._stopping = True  # signals no longer interrupt: the way back must finish
         problems: list[str] = []
         steps = 0
         settled = False
@@ -262,7 +268,6 @@ class HardwareRobot:
         if self._events is not None:
             self._events.close()
             self._events = None
-        self._restore_signals()
         return self.shut_down
 
     def _settle_at_zero(self) -> bool:
@@ -287,35 +292,28 @@ class HardwareRobot:
                 return False
             time.sleep(self.dt)
 
-    # Signals.
-    def _install_signals(self) -> None:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                self._old_handlers[sig] = signal.signal(sig, self._on_signal)
-            except ValueError:  # not the main thread: the caller handles stopping
-                return
-
-    def _restore_signals(self) -> None:
-        for sig, handler in self._old_handlers.items():
-            signal.signal(sig, handler)
-        self._old_handlers.clear()
-
-    def _on_signal(self, signum: int, frame: Any) -> None:
-        name = signal.Signals(signum).name
-        self._pending_signal = name
-        if not self._stopping:
-            raise SignalStop(name)
-
-    def _check_signal(self) -> None:
-        pending = getattr(self, "_pending_signal", None)
-        if pending and not self._stopping:
-            raise SignalStop(pending)
-
     def __enter__(self) -> HardwareRobot:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.shutdown("ended")
+
+
+@contextmanager
+def _terminate_as_interrupt() -> Iterator[None]:
+    """SIGTERM raises KeyboardInterrupt inside the block (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def open_robot(path: str | Path, scene: Scene, controller: str) -> HardwareRobot:
