@@ -185,8 +185,7 @@ def _track_run(args: argparse.Namespace) -> int:
                     for index, stamp, images in reader:
                         if args.max_frames is not None and index >= args.max_frames:
                             break
-                        if index == 0:
-                            check_image_sizes(rig, images, args.calibration)
+                        check_image_sizes(rig, images, args.calibration)
                         result = tracker.process(images, stamp)
                         out.write(result.frame, result.time, result.markers)
                         if publisher is not None:
