@@ -151,3 +151,13 @@ def test_long_preparation_shows_what_it_is_doing(scene_path, tmp_path):
     plant = make_standin(scene_path)
     run_experiment(spec, scene_path, tmp_path, plant=plant, plots=False, console=console)
     assert "preparing: choosing the circle: lift 5 mm, point" in screen.getvalue()
+    # In a log file: one line per phase.
+    log = io.StringIO()
+    console = Console(file=log, force_terminal=False, width=120)
+    run_experiment(spec, scene_path, tmp_path, plant=plant, plots=False, console=console)
+    phases = [line.split(" (")[0] for line in log.getvalue().splitlines() if "preparing" in line]
+    assert phases == [
+        "preparing: building the model",
+        "preparing: choosing the circle",
+        "preparing: checking the gains against the stable bound",
+    ]

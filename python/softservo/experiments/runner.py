@@ -347,12 +347,29 @@ def _summary(
 
 @contextmanager
 def _preparation(enabled: bool, console: Console | None) -> Iterator[Callable[[str], None]]:
-    """A spinner with the time spent and a line saying what is being prepared."""
+    """A spinner with the time spent and a line saying what is being prepared.
+
+    Where the console is no terminal (a log file) each phase is one plain line instead.
+    """
+    console = console if console is not None else Console(stderr=True)
+    if enabled and not console.is_terminal:
+        phases: list[str] = []
+        started = time.perf_counter()
+
+        def say(text: str) -> None:
+            phase = text.split(":", 1)[0]
+            if phase not in phases:
+                phases.append(phase)
+                elapsed = time.perf_counter() - started
+                console.print(f"preparing: {phase} ({elapsed:.0f} s)", highlight=False)
+
+        yield say
+        return
     with Progress(
         SpinnerColumn(),
         TextColumn("preparing: {task.description}"),
         TimeElapsedColumn(),
-        console=console if console is not None else Console(stderr=True),
+        console=console,
         disable=not enabled,
         transient=True,
     ) as bar:
