@@ -187,3 +187,12 @@ def test_sigterm_while_tracking_keeps_the_frames_tracked(
     assert status == 130 and "interrupted after 3 frame sets" in err
     assert sorted(set(read_positions(out).frame.tolist())) == [0, 1, 2]
     assert [p.name for p in tmp_path.iterdir()] == ["p.csv"]  # no temporary file left
+
+
+def test_a_marker_count_the_truth_does_not_have(run_cli, small_synth, tmp_path):
+    truth = small_synth / "ground_truth.csv"
+    assert_one_line_error(
+        run_cli(*track_args(small_synth, "--truth", truth, "--markers", "5")),
+        "--markers 5, but --truth",
+        "has 3 markers (m0, m1, m2)",
+    )

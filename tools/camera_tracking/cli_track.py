@@ -95,7 +95,12 @@ def _identities(
     markers = _markers(args.markers)
     initial = parse_points(args.initial, "--initial") if args.initial else None
     if truth is not None:
-        if markers is None:
+        if isinstance(markers, int) and markers != len(truth.markers):
+            raise UsageError(
+                f"--markers {markers}, but --truth {args.truth} has {len(truth.markers)} "
+                f"markers ({', '.join(truth.markers)})"
+            )
+        if markers is None or isinstance(markers, int):
             markers = truth.markers
         if initial is None and isinstance(markers, list):
             first = [truth.trajectory(m)[:1] for m in markers if m in truth.markers]
