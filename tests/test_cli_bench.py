@@ -80,6 +80,17 @@ def test_j_error_against_a_fresh_tangent(summary):
         assert flagged == (not s["j_error_within_bound"])
 
 
+def test_the_controllers_step_keeps_j_exact_and_the_scene_policy_is_named(summary):
+    exact = summary["exact_jacobian"]
+    assert list(exact) == list(POLICIES)
+    for s in exact.values():  # the predictor's rule: Ĵ within the bound whatever the policy
+        assert s["j_rel_error_max"] <= J_ERROR_BOUND and s["residual_max"] <= RTOL
+    choice = summary["scene_policy"]
+    assert choice["policy"] == "reuse" and "set by the scene" in choice["reason"]
+    assert choice["fastest_within_bound"] in POLICIES
+    assert choice["agrees"] == (choice["fastest_within_bound"] == "reuse")
+
+
 def test_table_shows_every_policy_and_the_sofa_reference(summary):
     out = io.StringIO()
     print_table(summary, Console(file=out, width=160))
@@ -87,6 +98,7 @@ def test_table_shows_every_policy_and_the_sofa_reference(summary):
     for policy in POLICIES:
         assert policy in text
     assert "SOFA (reference)" in text and "not measured" in text
+    assert "exact-Ĵ rule" in text and "diamond gets factor_policy 'reuse'" in text
 
 
 def test_the_baseline_is_added_to_a_policy_subset(capsys):

@@ -150,12 +150,24 @@ Build it from arrays; run it with one or more Workspace objects.)doc")
                                for (const auto& e : md.effectors) names.push_back(e.name);
                                return names;
                              })
-      .def("effector_embedding", [](const fem::Model& md, int k) {
-        if (k < 0 || k >= static_cast<int>(md.effectors.size())) {
-          throw py::index_error("no such effector");
-        }
-        return embedding_dict(md.effectors[k].point);
-      });
+      .def("effector_embedding",
+           [](const fem::Model& md, int k) {
+             if (k < 0 || k >= static_cast<int>(md.effectors.size())) {
+               throw py::index_error("no such effector");
+             }
+             return embedding_dict(md.effectors[k].point);
+           })
+      .def_readonly("embed_tolerance", &fem::Model::embed_tolerance,
+                    "Farthest a cable, effector or load point may lie from the mesh (m).")
+      .def(
+          "embed_point",
+          [](const fem::Model& md, const Array& point, const std::string& what) {
+            return embedding_dict(fem::embed_in_model(md, to_vector(point, 3, what), what));
+          },
+          py::arg("point"), py::arg("what") = "point",
+          "Embed a point (m) in the rest mesh as cables and effectors are: the element that "
+          "contains it, else the nearest one (extrapolated weights); InputError naming `what` "
+          "beyond embed_tolerance.");
 }
 
 }  // namespace bindings

@@ -2,10 +2,9 @@
 #include <pybind11/stl.h>
 
 #include "convert.hpp"
-#include "fem/cables.hpp"
 #include "fem/compliance.hpp"
-#include "fem/elements.hpp"
 #include "fem/equilibrium.hpp"
+#include "fem/settings.hpp"
 #include "fem/workspace.hpp"
 
 namespace bindings {
@@ -13,45 +12,33 @@ namespace {
 
 using Release = py::call_guard<py::gil_scoped_release>;
 
-fem::TangentKind tangent_kind(const std::string& s) {
-  if (s == "consistent") return fem::TangentKind::Consistent;
-  if (s == "projected") return fem::TangentKind::Projected;
-  if (s == "fixed_rotation") return fem::TangentKind::FixedRotation;
-  throw fem::InputError("unknown tangent '" + s +
-                        "' (expected 'consistent', 'projected' or 'fixed_rotation')");
-}
-
-std::string tangent_name(fem::TangentKind k) {
-  switch (k) {
-    case fem::TangentKind::Consistent:
-      return "consistent";
-    case fem::TangentKind::Projected:
-      return "projected";
+std::string type_name(fem::SettingType t) {
+  switch (t) {
+    case fem::SettingType::Real:
+      return "real";
+    case fem::SettingType::Integer:
+      return "integer";
+    case fem::SettingType::Boolean:
+      return "boolean";
     default:
-      return "fixed_rotation";
+      return "choice";
   }
 }
 
-fem::FactorPolicy factor_policy(const std::string& s) {
-  if (s == "every_iteration") return fem::FactorPolicy::EveryIteration;
-  if (s == "every_step") return fem::FactorPolicy::EveryStep;
-  if (s == "reuse") return fem::FactorPolicy::Reuse;
-  if (s == "background") return fem::FactorPolicy::Background;
-  throw fem::InputError("unknown factor policy '" + s +
-                        "' (expected 'every_iteration', 'every_step', 'reuse' or 'background')");
-}
-
-std::string policy_name(fem::FactorPolicy p) {
-  switch (p) {
-    case fem::FactorPolicy::EveryIteration:
-      return "every_iteration";
-    case fem::FactorPolicy::EveryStep:
-      return "every_step";
-    case fem::FactorPolicy::Reuse:
-      return "reuse";
-    default:
-      return "background";
+// What the scene reader and the docs need of each setting, from the core's one list.
+py::list setting_specs() {
+  const fem::SolverSettings defaults;
+  py::list out;
+  for (const fem::SettingSpec& spec : fem::setting_specs()) {
+    py::dict d;
+    d["name"] = spec.name;
+    d["type"] = type_name(spec.type);
+    d["choices"] = spec.choices;
+    d["default"] = fem::get_setting(defaults, spec.name);
+    d["doc"] = spec.doc;
+    out.append(d);
   }
+  return out;
 }
 
 // Upper triangle of K (free DOFs) as CSC arrays (data, indices, indptr).
@@ -67,7 +54,49 @@ py::tuple csc_upper(const fem::Workspace& ws) {
 
 }  // namespace
 
+// Each setting of the core's list as a property of `cls`; `settings_of` gives the
+// SolverSettings of an instance and `apply` sets one by name (validated by the core).
+template <typename Class, typename Get, typename Apply>
+void define_setting_properties(Class& cls, Get settings_of, Apply apply) {
+  for (const fem::SettingSpec& spec : fem::setting_specs()) {
+    const std::string name = spec.name;
+    cls.def_property(
+        spec.name.c_str(),
+        [name, settings_of](const typename Class::type& self) {
+          return fem::get_setting(settings_of(self), name);
+        },
+        [name, apply](typename Class::type& self, const fem::SettingValue& v) {
+          apply(self, name, v);
+        },
+        spec.doc.c_str());
+  }
+}
+
 void define_workspace(py::module_& m) {
+  m.def("solver_setting_specs", &setting_specs,
+        "The solver settings: a list of dicts with name, type ('real', 'integer', 'boolean' or "
+        "'choice'), choices, default and doc.");
+  auto settings = py::class_<fem::SolverSettings>(m, "SolverSettings", R"doc(
+Settings of the equilibrium solver (the core's defaults when built without arguments).
+Every attribute is validated by the core when set.)doc");
+  settings.def(py::init<>())
+      .def(
+          "validate", [](const fem::SolverSettings& s) { fem::validate(s); },
+          "Raise InputError naming the first setting out of range.")
+      .def("__repr__", [](const fem::SolverSettings& s) {
+        std::string out = "SolverSettings(";
+        for (const fem::SettingSpec& spec : fem::setting_specs()) {
+          out += (out.size() > 15 ? ", " : "") + spec.name + "=" +
+                 py::repr(py::cast(fem::get_setting(s, spec.name))).cast<std::string>();
+        }
+        return out + ")";
+      });
+  define_setting_properties(
+      settings, [](const fem::SolverSettings& s) -> const fem::SolverSettings& { return s; },
+      [](fem::SolverSettings& s, const std::string& name, const fem::SettingValue& v) {
+        fem::set_setting(s, name, v);
+      });
+
   py::class_<fem::SolveStats>(m, "SolveStats", "What the last equilibrium solve did.")
       .def_readonly("iterations", &fem::SolveStats::iterations)
       .def_readonly("factorizations", &fem::SolveStats::factorizations)
@@ -88,9 +117,10 @@ void define_workspace(py::module_& m) {
                            ", constraint=", s.constraint, ")");
       });
 
-  py::class_<fem::Workspace>(m, "Workspace", R"doc(
+  auto workspace = py::class_<fem::Workspace>(m, "Workspace", R"doc(
 Mutable state of one simulated robot on a shared Model: positions, cable commands and
-tensions, the tangent K and its factor. Several workspaces may share one model.)doc")
+tensions, the tangent K and its factor. Several workspaces may share one model.)doc");
+  workspace
       .def(py::init([](std::shared_ptr<fem::Model> model) {
              return std::make_unique<fem::Workspace>(std::move(model));
            }),
@@ -98,82 +128,13 @@ tensions, the tangent K and its factor. Several workspaces may share one model.)
       .def_property_readonly(
           "model",
           [](const fem::Workspace& ws) { return std::const_pointer_cast<fem::Model>(ws.model); })
-      // Solver settings.
       .def_property(
-          "rtol", [](const fem::Workspace& ws) { return ws.settings.rtol; },
-          [](fem::Workspace& ws, double v) {
-            if (!(v > 0)) throw fem::InputError("rtol must be > 0");
-            ws.settings.rtol = v;
-          })
-      .def_property(
-          "max_iterations", [](const fem::Workspace& ws) { return ws.settings.max_iterations; },
-          [](fem::Workspace& ws, int v) {
-            if (v < 1) throw fem::InputError("max_iterations must be >= 1");
-            ws.settings.max_iterations = v;
-          })
-      .def_property(
-          "tangent", [](const fem::Workspace& ws) { return tangent_name(ws.settings.tangent); },
-          [](fem::Workspace& ws, const std::string& s) {
-            ws.settings.tangent = tangent_kind(s);
-            ws.factor_current = false;
-          })
-      .def_property(
-          "factor_policy",
-          [](const fem::Workspace& ws) { return policy_name(ws.settings.factor_policy); },
-          [](fem::Workspace& ws, const std::string& s) {
-            ws.settings.factor_policy = factor_policy(s);
-            if (ws.settings.factor_policy != fem::FactorPolicy::Background) {
-              py::gil_scoped_release release;
-              ws.background.reset();  // joins the worker
-            }
-          })
-      .def_property(
-          "reuse_contraction",
-          [](const fem::Workspace& ws) { return ws.settings.reuse_contraction; },
-          [](fem::Workspace& ws, double v) {
-            if (!(v > 0 && v < 1)) throw fem::InputError("reuse_contraction must be in (0, 1)");
-            ws.settings.reuse_contraction = v;
-          })
-      .def_property(
-          "reuse_max_age", [](const fem::Workspace& ws) { return ws.settings.reuse_max_age; },
-          [](fem::Workspace& ws, int v) {
-            if (v < 0) throw fem::InputError("reuse_max_age must be >= 0");
-            ws.settings.reuse_max_age = v;
-          })
-      .def_property(
-          "anderson_depth", [](const fem::Workspace& ws) { return ws.settings.anderson_depth; },
-          [](fem::Workspace& ws, int v) {
-            if (v < 0 || v > fem::kMaxCables) {
-              throw fem::InputError("anderson_depth must be in [0, 32]");
-            }
-            ws.settings.anderson_depth = v;
+          "settings", [](const fem::Workspace& ws) { return ws.settings; },
+          [](fem::Workspace& ws, const fem::SolverSettings& v) {
+            py::gil_scoped_release release;  // may join the background worker
+            fem::apply_settings(ws, v);
           },
-          "Anderson acceleration depth of modified-Newton iterations (0 = off).")
-      .def_property(
-          "predictor_order", [](const fem::Workspace& ws) { return ws.settings.predictor_order; },
-          [](fem::Workspace& ws, int v) {
-            if (v < 0 || v > 2) throw fem::InputError("predictor_order must be 0, 1 or 2");
-            ws.settings.predictor_order = v;
-          },
-          "Extrapolate the start of each solve along the path of the last equilibria (0 = off).")
-      .def_property(
-          "mixed_precision", [](const fem::Workspace& ws) { return ws.settings.mixed_precision; },
-          [](fem::Workspace& ws, bool v) { ws.settings.mixed_precision = v; },
-          "Modified-Newton policies solve with a single-precision copy of the factor.")
-      .def_property(
-          "simd_elements", [](const fem::Workspace& ws) { return ws.settings.simd_elements; },
-          [](fem::Workspace& ws, bool v) { ws.settings.simd_elements = v; },
-          "Evaluate corotational elements four at a time (vector registers).")
-      .def_property(
-          "single_linearization",
-          [](const fem::Workspace& ws) { return ws.settings.single_linearization; },
-          [](fem::Workspace& ws, bool v) { ws.settings.single_linearization = v; })
-      .def_property(
-          "max_bisections", [](const fem::Workspace& ws) { return ws.settings.max_bisections; },
-          [](fem::Workspace& ws, int v) {
-            if (v < 0) throw fem::InputError("max_bisections must be >= 0");
-            ws.settings.max_bisections = v;
-          })
+          "A copy of the solver settings; assigning one validates and applies it.")
       // Commands and solves.
       .def(
           "reset", [](fem::Workspace& ws) { fem::reset_state(*ws.model, ws); }, Release(),
@@ -206,26 +167,11 @@ tensions, the tangent K and its factor. Several workspaces may share one model.)
       .def_property(
           "external_forces",
           [](const fem::Workspace& ws) {
-            const fem::Model& md = *ws.model;
-            fem::Points f = fem::Points::Zero(3, md.n_nodes);
-            for (int v = 0; v < md.n_nodes; ++v) {
-              for (int i = 0; i < 3; ++i) {
-                const int d = md.dof[3 * v + i];
-                if (d >= 0) f(i, v) = ws.external_free[d];
-              }
-            }
-            return points_array(f);
+            return points_array(fem::external_forces(*ws.model, ws));
           },
           [](fem::Workspace& ws, const Array& f) {
-            const fem::Model& md = *ws.model;
-            const fem::RowPoints F = to_points(f, md.n_nodes, "external forces");
-            if (!F.allFinite()) throw fem::InputError("external forces must be finite");
-            for (int v = 0; v < md.n_nodes; ++v) {
-              for (int i = 0; i < 3; ++i) {
-                const int d = md.dof[3 * v + i];
-                if (d >= 0) ws.external_free[d] = F(v, i);
-              }
-            }
+            fem::set_external_forces(
+                *ws.model, ws, to_points(f, ws.model->n_nodes, "external forces").transpose());
           },
           "External nodal loads (n_nodes, 3) in N, applied from the next solve (loads on fixed "
           "nodes are ignored).")
@@ -237,11 +183,8 @@ tensions, the tangent K and its factor. Several workspaces may share one model.)
       .def_property(
           "positions", [](const fem::Workspace& ws) { return points_array(ws.x); },
           [](fem::Workspace& ws, const Array& x) {
-            ws.x = to_points(x, ws.model->n_nodes, "positions").transpose();
-            ws.state_evaluated = false;
-            ws.predictor.clear();
-            ws.factor_current = false;
-            fem::refresh_state(*ws.model, ws);
+            fem::set_positions(*ws.model, ws,
+                               to_points(x, ws.model->n_nodes, "positions").transpose());
           },
           "Node positions (n_nodes, 3) in m. Setting them re-evaluates forces without solving.")
       .def_property_readonly("cable_displacement",
@@ -283,12 +226,7 @@ tensions, the tangent K and its factor. Several workspaces may share one model.)
             fem::SparseCholesky::Options o;
             o.ordering = ordering;
             o.relax = relax;
-            ws.factor->analyze(ws.model->n_free, ws.model->K_colptr.data(),
-                               ws.model->K_rowidx.data(), o);
-            ws.reach_a.clear();
-            ws.reach_e.clear();
-            ws.factor_current = false;
-            ws.Ye_current = false;
+            fem::reanalyze(ws, o);
           },
           py::arg("ordering") = -1, py::arg("relax") = 1.0,
           "Redo the symbolic analysis (ordering: -1 default, 1 AMD, 3 METIS, 4 NESDIS; relax "
@@ -308,12 +246,10 @@ tensions, the tangent K and its factor. Several workspaces may share one model.)
       .def(
           "assemble_tangent",
           [](fem::Workspace& ws, const std::string& kind) {
-            const fem::TangentKind k = tangent_kind(kind);
+            const fem::TangentKind k = fem::tangent_from_name(kind);
             {
               py::gil_scoped_release release;
-              fem::assemble_elements(*ws.model, ws.x, ws.rotation, k, ws.K_values);
-              fem::add_cable_stiffness(*ws.model, ws.x, ws.lambda, ws.K_values);
-              ws.factor_current = false;
+              fem::assemble_tangent(*ws.model, ws, k);
             }
             return csc_upper(ws);
           },
@@ -355,6 +291,12 @@ tensions, the tangent K and its factor. Several workspaces may share one model.)
             return vector_array(x);
           },
           py::arg("b"), "x = K^-1 b with the current factor (free DOFs).");
+  define_setting_properties(
+      workspace, [](const fem::Workspace& ws) -> const fem::SolverSettings& { return ws.settings; },
+      [](fem::Workspace& ws, const std::string& name, const fem::SettingValue& v) {
+        py::gil_scoped_release release;  // may join the background worker
+        fem::set_setting(ws, name, v);
+      });
 }
 
 }  // namespace bindings

@@ -3,7 +3,9 @@
 #include <chrono>
 #include <cmath>
 
+#include "fem/cables.hpp"
 #include "fem/compliance.hpp"
+#include "fem/elements.hpp"
 #include "fem/errors.hpp"
 #include "fem/newton.hpp"
 #include "fem/tangent.hpp"
@@ -67,6 +69,40 @@ void refresh_state(const Model& m, Workspace& ws) {
   if (inverted >= 0) {
     throw InvertedElementError(inverted, element_det(m, ws.x, inverted), "in the current state");
   }
+}
+
+void set_positions(const Model& m, Workspace& ws, const Points& x) {
+  if (x.rows() != 3 || x.cols() != m.n_nodes) {
+    throw InputError(concat("positions must have shape (", m.n_nodes, ", 3), got (", x.cols(), ", ",
+                            x.rows(), ")"));
+  }
+  if (!x.allFinite()) throw InputError("positions must be finite");
+  ws.x = x;
+  ws.state_evaluated = false;
+  ws.predictor.clear();
+  ws.factor_current = false;
+  refresh_state(m, ws);
+}
+
+void set_external_forces(const Model& m, Workspace& ws, const Points& f) {
+  if (f.rows() != 3 || f.cols() != m.n_nodes) {
+    throw InputError(concat("external forces must have shape (", m.n_nodes, ", 3), got (", f.cols(),
+                            ", ", f.rows(), ")"));
+  }
+  if (!f.allFinite()) throw InputError("external forces must be finite");
+  gather_free(m, f, ws.external_free);
+}
+
+Points external_forces(const Model& m, const Workspace& ws) {
+  Points f = Points::Zero(3, m.n_nodes);
+  scatter_free(m, ws.external_free, f);
+  return f;
+}
+
+void assemble_tangent(const Model& m, Workspace& ws, TangentKind kind) {
+  assemble_elements(m, ws.x, ws.rotation, kind, ws.K_values);
+  add_cable_stiffness(m, ws.x, ws.lambda, ws.K_values);
+  ws.factor_current = false;
 }
 
 void refactorize(const Model& m, Workspace& ws) {
@@ -150,6 +186,7 @@ void solve_bisected(const Model& m, Workspace& ws, const Points& x0, const VecX&
 }  // namespace
 
 const SolveStats& solve_equilibrium(const Model& m, Workspace& ws) {
+  validate(ws.settings);
   check_commands(m, ws);
   ws.stats.iterations = 0;
   ws.stats.factorizations = 0;

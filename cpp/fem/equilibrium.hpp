@@ -27,6 +27,19 @@ const SolveStats& solve_equilibrium(const Model& model, Workspace& ws);
 // Re-evaluates forces, cable state, effectors and the residual at ws.x without moving it.
 void refresh_state(const Model& model, Workspace& ws);
 
+// Moves the nodes to x (3 x n_nodes, m) without solving: forces, cables and effectors are
+// re-evaluated there; the factor and the path predictor's history no longer apply.
+void set_positions(const Model& model, Workspace& ws, const Points& x);
+
+// External nodal loads (3 x n_nodes, N; loads on fixed nodes are ignored, and read back as
+// zero), applied from the next solve. InputError unless finite.
+void set_external_forces(const Model& model, Workspace& ws, const Points& f);
+Points external_forces(const Model& model, const Workspace& ws);
+
+// Assembles the tangent of `kind` at the current state into ws.K_values (no factorisation;
+// the factor no longer matches K).
+void assemble_tangent(const Model& model, Workspace& ws, TangentKind kind);
+
 // Assembles and factorises the tangent at the current state (with the PSD fallback).
 void refactorize(const Model& model, Workspace& ws);
 

@@ -119,21 +119,13 @@ void build_mass_and_dofs(const ModelSpec& s, Model& m) {
   require(m.n_free > 0, "every node is fixed: nothing can move");
 }
 
-EmbeddedPoint embed_checked(const Model& m, const Vec3& p, double tol, const std::string& what) {
-  require(finite(p), concat(what, " has a non-finite coordinate"));
-  EmbeddedPoint e = embed_point(m.rest, m.tets, m.Dm_inv, p);
-  require(e.distance <= tol,
-          concat(what, " at (", p[0], ", ", p[1], ", ", p[2], ") m lies ", e.distance,
-                 " m from the mesh, farther than the embedding tolerance ", tol, " m"));
-  return e;
-}
-
 void build_cables_and_effectors(const ModelSpec& s, Model& m) {
   double tol = s.embed_tolerance;
   if (std::isnan(tol)) {
     const Vec3 lo = m.rest.rowwise().minCoeff(), hi = m.rest.rowwise().maxCoeff();
     tol = std::max(3.0 * m.mean_edge_length, 0.02 * (hi - lo).norm());
   }
+  m.embed_tolerance = tol;
   require(s.cables.size() <= static_cast<size_t>(kMaxCables),
           concat(s.cables.size(), " cables; at most ", kMaxCables, " are supported"));
   std::set<std::string> names;
@@ -152,7 +144,7 @@ void build_cables_and_effectors(const ModelSpec& s, Model& m) {
     Vec3 prev = cs.pull_point;
     for (int k = 0; k < cs.attach.cols(); ++k) {
       const Vec3 p = cs.attach.col(k);
-      cable.attach.push_back(embed_checked(m, p, tol, concat(label, " attachment point ", k)));
+      cable.attach.push_back(embed_in_model(m, p, concat(label, " attachment point ", k)));
       const double seg = (p - prev).norm();
       require(seg > 1e-9, concat(label, ": attachment point ", k,
                                  " coincides with the previous point of the cable"));
@@ -176,7 +168,7 @@ void build_cables_and_effectors(const ModelSpec& s, Model& m) {
     require(!es.name.empty(), concat("effector ", k, " has no name"));
     require(names.insert(es.name).second, concat("effector name '", es.name, "' is used twice"));
     m.effectors.push_back(
-        {es.name, embed_checked(m, es.point, tol, concat("effector ", k, " '", es.name, "'"))});
+        {es.name, embed_in_model(m, es.point, concat("effector ", k, " '", es.name, "'"))});
   }
 }
 
@@ -256,6 +248,41 @@ Model build_model(const ModelSpec& spec) {
   build_cables_and_effectors(spec, m);
   build_pattern(m);
   return m;
+}
+
+}  // namespace fem
+
+namespace fem {
+
+EmbeddedPoint embed_in_model(const Model& m, const Vec3& p, const std::string& what) {
+  require(finite(p), concat(what, " has a non-finite coordinate"));
+  EmbeddedPoint e = embed_point(m.rest, m.tets, m.Dm_inv, p);
+  require(
+      e.distance <= m.embed_tolerance,
+      concat(what, " at (", p[0], ", ", p[1], ", ", p[2], ") m lies ", e.distance,
+             " m from the mesh, farther than the embedding tolerance ", m.embed_tolerance, " m"));
+  return e;
+}
+
+void gather_free(const Model& m, const Points& nodal, VecX& free) {
+  const double* in = nodal.data();
+  for (Eigen::Index k = 0; k < m.dof.size(); ++k) {
+    if (m.dof[k] >= 0) free[m.dof[k]] = in[k];
+  }
+}
+
+void scatter_free(const Model& m, const VecX& free, Points& nodal) {
+  double* out = nodal.data();
+  for (Eigen::Index k = 0; k < m.dof.size(); ++k) {
+    if (m.dof[k] >= 0) out[k] = free[m.dof[k]];
+  }
+}
+
+void add_free(const Model& m, double alpha, const VecX& free, Points& nodal) {
+  double* out = nodal.data();
+  for (Eigen::Index k = 0; k < m.dof.size(); ++k) {
+    if (m.dof[k] >= 0) out[k] += alpha * free[m.dof[k]];
+  }
 }
 
 }  // namespace fem

@@ -102,6 +102,7 @@ struct Model {
   std::vector<int> element_scatter;  // 144 per element: K value index or -1 (row-major 12x12)
 
   double mean_edge_length = 0.0;
+  double embed_tolerance = 0.0;  // farthest a cable, effector or load point may lie (m)
 
   int n_actuators() const { return static_cast<int>(cables.size()); }
   int n_effector_dofs() const { return 3 * static_cast<int>(effectors.size()); }
@@ -111,6 +112,17 @@ struct Model {
 // Validates `spec` (every failure is an InputError naming the node, element, cable or value)
 // and derives the model.
 Model build_model(const ModelSpec& spec);
+
+// Embeds p (m) in the model's rest mesh (embed_point), as cables and effectors are:
+// InputError naming `what` if it lies farther than the model's embedding tolerance.
+EmbeddedPoint embed_in_model(const Model& m, const Vec3& p, const std::string& what);
+
+// Free-DOF views of nodal quantities (3 x n_nodes): fixed nodes' entries are skipped.
+// gather_free: free[d] = nodal(i, v); scatter_free: nodal(i, v) = free[d];
+// add_free: nodal(i, v) += alpha * free[d].
+void gather_free(const Model& m, const Points& nodal, VecX& free);
+void scatter_free(const Model& m, const VecX& free, Points& nodal);
+void add_free(const Model& m, double alpha, const VecX& free, Points& nodal);
 
 // Position of an embedded point for node positions x (3 x n).
 inline Vec3 embedded_position(const EmbeddedPoint& p, const Points& x) {

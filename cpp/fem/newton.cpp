@@ -31,12 +31,7 @@ namespace {
 
 // ws.residual = f_int - load_scale * f_gravity - f_external - Ha^T lambda on the free DOFs.
 void compute_residual(const Model& m, Workspace& ws) {
-  for (int v = 0; v < m.n_nodes; ++v) {
-    for (int i = 0; i < 3; ++i) {
-      const int d = m.dof[3 * v + i];
-      if (d >= 0) ws.residual[d] = ws.f_int(i, v);
-    }
-  }
+  gather_free(m, ws.f_int, ws.residual);
   ws.residual.noalias() -= ws.load_scale * ws.gravity_free;
   ws.residual.noalias() -= ws.external_free;
   ws.residual.noalias() -= ws.HaT * ws.lambda;
@@ -130,12 +125,8 @@ void newton_step(const Model& m, Workspace& ws, const Measure& now, SmallVec& dl
 }
 
 void apply_step(const Model& m, Workspace& ws, double alpha) {
-  for (int v = 0; v < m.n_nodes; ++v) {
-    for (int i = 0; i < 3; ++i) {
-      const int d = m.dof[3 * v + i];
-      if (d >= 0) ws.x(i, v) = ws.x_backup(i, v) + alpha * ws.dx[d];
-    }
-  }
+  ws.x = ws.x_backup;
+  add_free(m, alpha, ws.dx, ws.x);
   ws.state_evaluated = false;
 }
 
@@ -166,12 +157,7 @@ void accelerate(const Model& m, Workspace& ws, SmallVec& dlambda) {
     ws.anderson_g.setZero(nf + na);
   }
   const double scale = na > 0 ? ws.Ya.squaredNorm() / na : 1.0;  // mean diag(Waa), m/N
-  for (int v = 0; v < m.n_nodes; ++v) {
-    for (int i = 0; i < 3; ++i) {
-      const int d = m.dof[3 * v + i];
-      if (d >= 0) ws.anderson_z[d] = ws.x(i, v);
-    }
-  }
+  gather_free(m, ws.x, ws.anderson_z);                           // the first n_free entries
   ws.anderson_z.tail(na) = scale * ws.lambda;
   ws.anderson_g.head(nf) = ws.dx;
   ws.anderson_g.tail(na) = scale * dlambda;

@@ -34,15 +34,32 @@ Workspace::Workspace(std::shared_ptr<const Model> m) : model(std::move(m)) {
   lambda_backup = lambda_start = rhs_command = VecX::Zero(na);
   gravity_free = VecX::Zero(nf);
   external_free = VecX::Zero(nf);
-  for (int v = 0; v < md.n_nodes; ++v) {
-    for (int i = 0; i < 3; ++i) {
-      const int d = md.dof[3 * v + i];
-      if (d >= 0) gravity_free[d] = md.gravity_force(i, v);
-    }
-  }
+  gather_free(md, md.gravity_force, gravity_free);
   stats.history.reserve(256);
   predictor.resize(md.n_nodes, na);
   reset_state(md, *this);
+}
+
+void apply_settings(Workspace& ws, const SolverSettings& settings) {
+  validate(settings);
+  if (settings.tangent != ws.settings.tangent) ws.factor_current = false;
+  if (settings.factor_policy != FactorPolicy::Background) ws.background.reset();  // joins it
+  ws.settings = settings;
+}
+
+void set_setting(Workspace& ws, const std::string& name, const SettingValue& value) {
+  SolverSettings next = ws.settings;
+  set_setting(next, name, value);
+  apply_settings(ws, next);
+}
+
+void reanalyze(Workspace& ws, const SparseCholesky::Options& options) {
+  const Model& m = *ws.model;
+  ws.factor->analyze(m.n_free, m.K_colptr.data(), m.K_rowidx.data(), options);
+  ws.reach_a.clear();
+  ws.reach_e.clear();
+  ws.factor_current = false;
+  ws.Ye_current = false;
 }
 
 }  // namespace fem

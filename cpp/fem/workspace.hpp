@@ -12,34 +12,12 @@
 #include "fem/corotational.hpp"
 #include "fem/model.hpp"
 #include "fem/predictor.hpp"
+#include "fem/settings.hpp"
 #include "fem/sparse_cholesky.hpp"
 
 namespace fem {
 
 enum class CableMode { Displacement, Force };
-
-// When the tangent K is re-assembled and re-factorised.
-enum class FactorPolicy {
-  EveryIteration,  // Newton's method: quadratic convergence
-  EveryStep,       // once per solve (again if it stops contracting), then modified Newton
-  Reuse,       // keep the factor across solves; refactorise when an iteration contracts too little
-  Background,  // like Reuse, but a worker thread refactorises at each new equilibrium
-};
-
-struct SolverSettings {
-  double rtol = 1e-6;  // |r| <= rtol * |f_ext| and |delta - delta_cmd| <= rtol * L0
-  int max_iterations = 40;
-  TangentKind tangent = TangentKind::Consistent;
-  FactorPolicy factor_policy = FactorPolicy::EveryIteration;
-  double reuse_contraction = 0.25;    // Reuse: refactorise if |r_k+1| > this * |r_k|
-  int reuse_max_age = 0;              // Reuse: refactorise after this many solves (0 = never)
-  bool single_linearization = false;  // one linearised update per solve (the paper's eq. 8)
-  int max_bisections = 8;             // halvings of a command increment that fails to converge
-  int anderson_depth = 0;             // Anderson acceleration of modified Newton (0 = off)
-  int predictor_order = 2;            // extrapolate the equilibrium path (0 = off, 1, 2)
-  bool mixed_precision = true;        // modified Newton solves on a single-precision factor
-  bool simd_elements = true;          // corotational elements four at a time
-};
 
 // What the last solve did and how long its phases took (seconds).
 struct SolveStats {
@@ -114,5 +92,17 @@ struct Workspace {
   int n_actuators() const { return model->n_actuators(); }
   int n_effector_dofs() const { return model->n_effector_dofs(); }
 };
+
+// Replaces the settings (validated first: InputError names the bad one), dropping what they
+// invalidate: the factor when the tangent changes, the worker thread when the policy is no
+// longer Background.
+void apply_settings(Workspace& ws, const SolverSettings& settings);
+
+// Sets one setting by name (see set_setting), with the effects of apply_settings.
+void set_setting(Workspace& ws, const std::string& name, const SettingValue& value);
+
+// Redoes the symbolic analysis of K (ordering: -1 CHOLMOD's default, else a CHOLMOD ordering
+// method) and drops everything computed with the old one.
+void reanalyze(Workspace& ws, const SparseCholesky::Options& options);
 
 }  // namespace fem

@@ -23,14 +23,10 @@ import scipy
 
 from softservo import _fem
 from softservo.robot import Robot
+from softservo.solver_settings import FACTOR_POLICIES
 
 #: Factor policies the core supports, in the order they are measured: label -> settings.
-POLICIES: dict[str, dict[str, Any]] = {
-    "every_iteration": {"factor_policy": "every_iteration"},
-    "every_step": {"factor_policy": "every_step"},
-    "reuse": {"factor_policy": "reuse"},
-    "background": {"factor_policy": "background"},
-}
+POLICIES: dict[str, dict[str, Any]] = {p: {"factor_policy": p} for p in FACTOR_POLICIES}
 #: The in-run baseline: plain Newton, a fresh tangent factorised at every iteration.
 BASELINE_POLICY = "every_iteration"
 #: Relative residual of every equilibrium.
@@ -208,6 +204,44 @@ class Run:
         return out
 
 
+#: One model step: command -> (effector, J), as a benchmark times it.
+ModelStep = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+def stale_step(robot: Any) -> ModelStep:
+    """The step of docs/benchmarks.md, with the factor the solve left.
+
+    Solve, effector, then Waa, Wea and J with ``fresh=False`` (whatever the factor's age).
+    """
+
+    def step(cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        robot.set_cable_displacement(cmd)
+        effector = robot.effector_position()
+        robot.compliance(fresh=False)
+        return effector, robot.jacobian(fresh=False)
+
+    return step
+
+
+def exact_jacobian_step(robot: Any) -> ModelStep:
+    """The step as the controllers take it: `SimulationPredictor` with its exact-Ĵ rule.
+
+    The solve's own factor only where it is one Newton update from the converged state, a
+    fresh factorisation otherwise; Ĵ, Waa and λ read once per step.
+    """
+    from softservo.control.predictor import SimulationPredictor  # the loop's own rule
+
+    predictor = SimulationPredictor(robot, with_tension=True)  # resets the robot
+
+    def step(cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        predictor.command = np.array(robot.workspace.cable_command)  # wherever it was put
+        predictor.advance(cmd - predictor.command)
+        state = predictor.state()
+        return state.effector, state.jacobian
+
+    return step
+
+
 def time_steps(
     robot: Any,
     run: Run,
@@ -217,6 +251,7 @@ def time_steps(
     budget: float = math.inf,
     min_steps: int = 10,
     on_step: Callable[[], None] | None = None,
+    model_step: ModelStep | None = None,
 ) -> None:
     """Time the model steps ``cmds[first:]`` and record them in `run`.
 
@@ -238,16 +273,16 @@ def time_steps(
         Steps timed even when the budget is spent.
     on_step : callable, optional
         Called after each step (a progress bar's advance).
+    model_step : callable, optional
+        What one step does (`stale_step` of `robot` by default, or `exact_jacobian_step`).
     """
+    step = model_step if model_step is not None else stale_step(robot)
     deadline = time.perf_counter() + budget
     for k in range(first, len(cmds)):
         if k - first >= min_steps and time.perf_counter() > deadline:
             break
         w0, c0 = time.perf_counter(), time.process_time()
-        robot.set_cable_displacement(cmds[k])
-        effector = robot.effector_position()
-        robot.compliance(fresh=False)
-        J = robot.jacobian(fresh=False)
+        effector, J = step(cmds[k])
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
         run.record(wall, cpu, robot.stats)
         run.effector[k] = np.array(effector)
@@ -320,6 +355,7 @@ def measure_policy(
     j_every: int = 1,
     increment: float = INCREMENT,
     on_step: Callable[[], None] | None = None,
+    exact_jacobian: bool = False,
 ) -> Run:
     """Time one factor policy: ramp to the circle, `warmup` untimed steps, then the rest.
 
@@ -342,6 +378,8 @@ def measure_policy(
         Largest cable increment of the ramp (m).
     on_step : callable, optional
         Called after each warm-up step, timed step and J check.
+    exact_jacobian : bool
+        Time `exact_jacobian_step` (the controllers' exact-Ĵ rule) instead of `stale_step`.
 
     Returns
     -------
@@ -356,11 +394,12 @@ def measure_policy(
     robot = proto.spawn()
     apply_policy(robot, policy)
     robot.workspace.rtol = RTOL
+    step = exact_jacobian_step(robot) if exact_jacobian else stale_step(robot)
     ramp_to_circle(robot, increment)
     run, warm = Run("softservo", policy), Run("warmup", policy)
-    time_steps(robot, warm, cmds[:warmup], on_step=on_step)
+    time_steps(robot, warm, cmds[:warmup], on_step=on_step, model_step=step)
     kept: list[tuple[int, np.ndarray, np.ndarray]] = []
-    time_steps(robot, run, cmds, warmup, kept, budget, min_steps, on_step)
+    time_steps(robot, run, cmds, warmup, kept, budget, min_steps, on_step, step)
     run.effector.update(warm.effector)
     checker = proto.spawn()
     checker.workspace.factor_policy = "every_iteration"

@@ -8,6 +8,7 @@ import numpy as np
 
 from softservo import _fem
 from softservo.scene import Scene, build_model
+from softservo.solver_settings import scene_solver, settings_from
 
 
 class Robot:
@@ -38,8 +39,7 @@ class Robot:
         self.scene = scene
         self.model = model if model is not None else build_model(scene)
         self.workspace = _fem.Workspace(self.model)
-        for key, value in scene.solver.items():
-            setattr(self.workspace, key, value)
+        self.workspace.settings = settings_from(scene_solver(scene.solver))
         self.reset()
 
     # Sizes.

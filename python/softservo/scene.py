@@ -18,6 +18,7 @@ from scipy.spatial.transform import Rotation
 
 from softservo import _fem
 from softservo.mesh_io import MeshError, TetMesh, read_tet_mesh
+from softservo.solver_settings import SETTING_NAMES, read_solver_settings
 from softservo.toml_check import SceneError, SourceText, TableReader
 
 LENGTH_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
@@ -71,7 +72,8 @@ class Scene:
     cables, effectors : tuple
         Actuators and point effectors.
     solver : dict
-        Solver settings (``rtol``, ``max_iterations``, ``tangent``, ``factor_policy``).
+        The solver settings the ``[solver]`` table sets (names and values of
+        `softservo.solver_settings.SETTINGS`; the core's defaults for the others).
     plant, sensor : dict
         The ``[plant]`` and ``[sensor]`` tables as written (validated by the simulated robot,
         lengths still in ``length_unit``).
@@ -214,19 +216,8 @@ def _unique_name(t: TableReader, taken: list[str]) -> str:
 def _read_solver(t: TableReader | None) -> dict[str, Any]:
     if t is None:
         return {}
-    t.reject_unknown(("rtol", "max_iterations", "tangent", "factor_policy"))
-    out: dict[str, Any] = {}
-    if t.has("rtol"):
-        out["rtol"] = t.number("rtol", positive=True)
-    if t.has("max_iterations"):
-        out["max_iterations"] = t.integer("max_iterations", minimum=1)
-    if t.has("tangent"):
-        out["tangent"] = t.string("tangent", choices=("consistent", "projected", "fixed_rotation"))
-    if t.has("factor_policy"):
-        out["factor_policy"] = t.string(
-            "factor_policy", choices=("every_iteration", "every_step", "reuse")
-        )
-    return out
+    t.reject_unknown(SETTING_NAMES)
+    return read_solver_settings(t)
 
 
 def parse_scene(text: str, path: Path, name: str | None = None) -> Scene:

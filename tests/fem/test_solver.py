@@ -7,8 +7,9 @@ import pytest
 
 import softservo
 from softservo import _fem
+from softservo.solver_settings import FACTOR_POLICIES
 
-POLICIES = ["every_iteration", "every_step", "reuse", "background"]
+POLICIES = list(FACTOR_POLICIES)
 
 
 def circle(k: int, n: int = 24) -> np.ndarray:

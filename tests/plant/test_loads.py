@@ -5,30 +5,38 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from softservo import _fem
 from softservo.plant import LoadConfig, LoadSchedule, embed_point, make_simulated_robot
 
 from .conftest import COARSE
 
 
-def tet_mesh():
-    points = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], dtype=float)
-    tets = np.array([[0, 1, 2, 3], [1, 2, 3, 4]])
-    return points, tets
-
-
-def test_embedding_and_nodal_forces_are_work_equivalent():
-    points, tets = tet_mesh()
-    p = np.array([0.6, 0.5, 0.4])
-    emb = embed_point(points, tets, p)
-    assert emb.element == 1 and emb.weights.min() >= 0
+def test_embedding_and_nodal_forces_are_work_equivalent(box_model):
+    model, points, tets = box_model()  # 0.04 x 0.01 x 0.01 m
+    p = np.array([0.013, 0.004, 0.006])
+    emb = embed_point(model, p)
+    assert emb.weights.min() >= 0 and set(emb.nodes) == set(tets[emb.element])
     assert np.allclose(emb.weights @ points[emb.nodes], p)
     force = np.array([0.3, -0.2, -1.0])
     sched = LoadSchedule((LoadConfig(force),), [emb], len(points))
     f = sched.nodal_forces(0.0)
     assert np.allclose(f.sum(axis=0), force)  # same resultant
     assert np.allclose(points.T @ f, np.outer(p, force))  # same first moment (torque)
-    outside = embed_point(points, tets, np.array([-0.1, 0.2, 0.2]))
-    assert outside.element == 0 and outside.weights.min() < 0
+
+
+def test_a_point_outside_is_embedded_as_the_core_embeds_effectors(box_model):
+    outside = np.array([0.041, 0.005, 0.011])  # 1 mm past the corner edge of the box
+    model, points, _ = box_model(effectors=[("tip", outside)])
+    emb = embed_point(model, outside)
+    core = model.effector_embedding(0)
+    assert emb.element == core["element"] and np.array_equal(emb.weights, core["weights"])
+    assert emb.weights.min() < 0 and np.allclose(emb.weights @ points[emb.nodes], outside)
+
+
+def test_a_load_point_far_from_the_mesh_is_named(box_model):
+    model, _, _ = box_model()
+    with pytest.raises(_fem.InputError, match=r"\[plant.load\] #2 point .* farther than"):
+        embed_point(model, np.array([1.0, 0.0, 0.0]), "[plant.load] #2 point")
 
 
 def test_window_and_ramp():

@@ -36,6 +36,7 @@ from softservo.bench import (
     measure_policy,
 )
 from softservo.cli.common import CliError, print_json
+from softservo.solver_settings import factor_policy_choice
 
 DEFAULT_STEPS = 200  # timed steps per policy: ~15 s in all on the built-in diamond
 DEFAULT_WARMUP = 25
@@ -151,25 +152,31 @@ def benchmark(
         "notes": [],
     }
     progress = progress if progress is not None else Progress(disable=True)
-    # One tick per warm-up step, timed step and J check.
-    task = progress.add_task("", total=len(policies) * (warmup + 2 * steps))
+    # One tick per warm-up step, timed step and J check, for both kinds of step.
+    task = progress.add_task("", total=2 * len(policies) * (warmup + 2 * steps))
 
     def advance() -> None:
         progress.advance(task)
 
-    for policy in policies:
-        progress.update(task, description=policy)
-        try:
-            run = measure_policy(robot, policy, cmds, warmup, on_step=advance)
-        except PolicyUnavailable as err:
-            out["notes"].append(f"{policy} skipped: {err}")
-            continue
-        except _fem.FemError as err:
-            out["notes"].append(f"{policy} failed: {err}")
-            continue
-        summary = run.summary()
-        summary["j_error_within_bound"] = summary["j_rel_error_max"] <= J_ERROR_BOUND
-        out["policies"][policy] = summary
+    out["exact_jacobian"] = {}
+    for exact, where in ((False, out["policies"]), (True, out["exact_jacobian"])):
+        for policy in policies:
+            label = f"{policy}{' (exact Ĵ)' if exact else ''}"
+            progress.update(task, description=label)
+            try:
+                run = measure_policy(
+                    robot, policy, cmds, warmup, on_step=advance, exact_jacobian=exact
+                )
+            except PolicyUnavailable as err:
+                out["notes"].append(f"{label} skipped: {err}")
+                continue
+            except _fem.FemError as err:
+                out["notes"].append(f"{label} failed: {err}")
+                continue
+            summary = run.summary()
+            summary["j_error_within_bound"] = summary["j_rel_error_max"] <= J_ERROR_BOUND
+            where[policy] = summary
+    out["scene_policy"] = scene_policy(robot, out["exact_jacobian"])
     above = [p for p, s in out["policies"].items() if not s["j_error_within_bound"]]
     if above:
         out["notes"].append(
@@ -179,10 +186,27 @@ def benchmark(
     if base is None:
         out["notes"].append(f"the baseline {BASELINE_POLICY} was not measured: no ratios")
         return out
-    for s in out["policies"].values():
+    for s in [*out["policies"].values(), *out["exact_jacobian"].values()]:
         s["ratio_vs_baseline"] = s["rate_hz"] / base["rate_hz"]
         s["ratio_vs_baseline_cpu"] = s["rate_cpu_hz"] / base["rate_cpu_hz"]
     return out
+
+
+def scene_policy(robot: softservo.Robot, exact: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """Which factor policy the scene gets and why, beside the fastest one measured here.
+
+    ``exact`` holds the summaries of the controllers' step (exact-Ĵ rule) by policy.
+    """
+    policy, reason = factor_policy_choice(robot.scene.solver)
+    within = {p: s["rate_hz"] for p, s in exact.items() if s["j_error_within_bound"]}
+    fastest = max(within, key=within.__getitem__) if within else None
+    return {
+        "policy": policy,
+        "reason": reason,
+        "fastest_within_bound": fastest,
+        "rates_hz": within,
+        "agrees": fastest == policy,
+    }
 
 
 def print_table(result: dict[str, Any], console: Console) -> None:
@@ -196,22 +220,20 @@ def print_table(result: dict[str, Any], console: Console) -> None:
     for col in ("step ms", "p90 ms", "Hz", "cpu ms", "it/step", "fact/step", "J err"):
         table.add_column(col, justify="right")
     table.add_column(f"vs {result['baseline_policy']}", justify="right")
-    for policy, s in result["policies"].items():
-        ratio = s.get("ratio_vs_baseline")
-        table.add_row(
-            policy + (" (baseline)" if policy == result["baseline_policy"] else ""),
-            f"{s['median_step_ms']:.2f}",
-            f"{s['p90_step_ms']:.2f}",
-            f"{s['rate_hz']:.1f}",
-            f"{s['median_cpu_ms']:.2f}",
-            f"{s['iterations_per_step']:.2f}",
-            f"{s['factorizations_per_step']:.2f}",
-            ("" if s["j_error_within_bound"] else "[red]") + f"{100 * s['j_rel_error_max']:.3f}%",
-            "" if ratio is None else f"{ratio:.2f}x",
-        )
+    _add_rows(table, result, result["policies"])
     sofa = result["sofa_reference"]
     table.add_row("[dim]SOFA (reference)[/]", "", "", f"[dim]{sofa['rate_hz']:.0f}[/]", *[""] * 5)
     console.print(table)
+    if result["exact_jacobian"]:
+        exact = Table(
+            title="The same step as the controllers take it: Ĵ by the predictor's exact-Ĵ rule "
+            "(the solve's own factor only one Newton update from convergence, else a fresh one)"
+        )
+        for col in table.columns:
+            exact.add_column(col.header, justify=col.justify)
+        _add_rows(exact, result, result["exact_jacobian"])
+        console.print(exact)
+    _print_scene_policy(result, console)
     console.print(
         f"SOFA reference {sofa['rate_hz']:g} Hz: {sofa['note']}. Largest cable increment "
         f"{result['max_increment_mm']:.3f} mm; {result['warmup']} warm-up steps per policy; "
@@ -226,6 +248,39 @@ def print_table(result: dict[str, Any], console: Console) -> None:
         f"start, {mc['load_average_end'][0]:.2f} at end; {result['elapsed_s']:.1f} s. "
         "Timings on a loaded machine stretch; compare ratios, not absolute rates."
     )
+
+
+def _print_scene_policy(result: dict[str, Any], console: Console) -> None:
+    choice = result["scene_policy"]
+    console.print(
+        f"[bold]{result['scene']} gets factor_policy {choice['policy']!r}[/]: {choice['reason']}."
+    )
+    rates = ", ".join(f"{p} {hz:.1f} Hz" for p, hz in choice["rates_hz"].items())
+    if choice["fastest_within_bound"] is None:
+        console.print("[yellow]No policy kept Ĵ within the bound in this run.")
+        return
+    style = "" if choice["agrees"] else "[yellow]"
+    console.print(
+        f"{style}Measured here with the exact-Ĵ rule, the fastest with J within "
+        f"{100 * result['j_error_bound']:g}%: {choice['fastest_within_bound']} ({rates})."
+        + ("" if choice["agrees"] else " It differs from the scene's policy in this run.")
+    )
+
+
+def _add_rows(table: Table, result: dict[str, Any], summaries: dict[str, Any]) -> None:
+    for policy, s in summaries.items():
+        ratio = s.get("ratio_vs_baseline")
+        table.add_row(
+            policy + (" (baseline)" if policy == result["baseline_policy"] else ""),
+            f"{s['median_step_ms']:.2f}",
+            f"{s['p90_step_ms']:.2f}",
+            f"{s['rate_hz']:.1f}",
+            f"{s['median_cpu_ms']:.2f}",
+            f"{s['iterations_per_step']:.2f}",
+            f"{s['factorizations_per_step']:.2f}",
+            ("" if s["j_error_within_bound"] else "[red]") + f"{100 * s['j_rel_error_max']:.3f}%",
+            "" if ratio is None else f"{ratio:.2f}x",
+        )
 
 
 def main(args: argparse.Namespace) -> int:

@@ -7,13 +7,14 @@ key); the defaults here are the documented defaults of those tables.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 LAWS = ("corotational", "neohookean")
-FACTOR_POLICIES = ("every_iteration", "every_step", "reuse", "background")
 SENSOR_KINDS = ("ideal", "camera")
 
 #: Plant modulus relative to the model's when a scene does not set ``[plant] young_modulus``.
@@ -114,12 +115,10 @@ class PlantConfig:
         Material of the plant (Pa; ν).
     attach_offset : numpy.ndarray
         Added to every cable attachment point (m), shape (3,).
-    rtol : float
-        Relative residual of the plant's equilibrium solves.
-    factor_policy : str
-        Factorisation policy of the plant's solver (see docs/fem.md).
-    predictor_order : int
-        Path predictor of the plant's solver (0, 1 or 2).
+    solver : dict
+        The plant's solver settings over the model scene's (names and values of
+        `softservo.solver_settings.SETTINGS`; by default ``rtol`` 1e-5 and the ``reuse``
+        factor policy).
     actuator : ActuatorConfig
         The servos.
     loads : tuple of LoadConfig
@@ -131,9 +130,9 @@ class PlantConfig:
     young_modulus: float
     poisson_ratio: float
     attach_offset: np.ndarray = field(default_factory=lambda: np.array([1e-3, 0.0, 0.0]))
-    rtol: float = 1e-5
-    factor_policy: str = "reuse"
-    predictor_order: int = 2
+    solver: Mapping[str, Any] = field(
+        default_factory=lambda: {"rtol": 1e-5, "factor_policy": "reuse"}
+    )
     actuator: ActuatorConfig = field(default_factory=ActuatorConfig)
     loads: tuple[LoadConfig, ...] = ()
 

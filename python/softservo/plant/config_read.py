@@ -21,7 +21,6 @@ import numpy as np
 from softservo.plant.config import (
     DEFAULT_MODULUS_RATIO,
     DEFAULT_POISSON_SHIFT,
-    FACTOR_POLICIES,
     LAWS,
     SENSOR_KINDS,
     ActuatorConfig,
@@ -31,11 +30,12 @@ from softservo.plant.config import (
     SensorConfig,
 )
 from softservo.scene import Scene
+from softservo.solver_settings import SETTING_NAMES, read_solver_settings
 from softservo.toml_check import SceneError, SourceText, TableReader
 
 PLANT_KEYS = (
-    "mesh", "law", "young_modulus", "poisson_ratio", "attach_offset", "rtol", "factor_policy",
-    "predictor_order", "actuator", "load",
+    "mesh", "law", "young_modulus", "poisson_ratio", "attach_offset", "actuator", "load",
+    *SETTING_NAMES,
 )  # fmt: skip
 ACTUATOR_KEYS = (
     "spool_radius", "ticks_per_turn", "time_constant", "max_speed", "backlash", "position_min",
@@ -137,14 +137,7 @@ def _read_plant(scene: Scene, layers: Layers) -> PlantConfig:
                 raise t.error("poisson_ratio", "[plant] poisson_ratio must lie in (-1, 0.5)")
         if t.has("attach_offset"):
             values["attach_offset"] = t.vector("attach_offset") * scale
-        if t.has("rtol"):
-            values["rtol"] = t.number("rtol", positive=True)
-        if t.has("factor_policy"):
-            values["factor_policy"] = t.string("factor_policy", choices=FACTOR_POLICIES)
-        if t.has("predictor_order"):
-            values["predictor_order"] = t.integer("predictor_order", minimum=0)
-            if values["predictor_order"] > 2:
-                raise t.error("predictor_order", "[plant] predictor_order must be 0, 1 or 2")
+        values["solver"] = {**cfg.solver, **read_solver_settings(t)}
         cfg = replace(cfg, **values)
         if t.has("load"):
             loads = _read_loads(t, scale)  # a list of loads replaces the lower layer's

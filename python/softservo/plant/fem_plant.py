@@ -17,6 +17,7 @@ from softservo.plant.config import PlantConfig
 from softservo.plant.loads import Embedding, LoadSchedule, embed_point
 from softservo.robot import Robot
 from softservo.scene import Scene
+from softservo.toml_check import SceneError
 
 #: Sub-steps tried, in turn, when a solve fails right after the external load changed.
 LOAD_SUBSTEPS = (4, 16)
@@ -40,12 +41,7 @@ def plant_scene(model_scene: Scene, config: PlantConfig) -> Scene:
         young_modulus=config.young_modulus,
         poisson_ratio=config.poisson_ratio,
         cables=cables,
-        solver={
-            **model_scene.solver,
-            "rtol": config.rtol,
-            "factor_policy": config.factor_policy,
-            "predictor_order": config.predictor_order,
-        },
+        solver={**model_scene.solver, **config.solver},
     )
 
 
@@ -73,19 +69,22 @@ class FemPlant:
         self.config = config
         self.scene = plant_scene(model_scene, config)
         self.robot = Robot(self.scene)
-        embeddings = [self._embed(load.point) for load in config.loads]
+        embeddings = [self._embed(load.point, k) for k, load in enumerate(config.loads)]
         self.loads = LoadSchedule(config.loads, embeddings, self.robot.n_nodes)
         self._forces = np.zeros((self.robot.n_nodes, 3))
         self.reset()
 
-    def _embed(self, point: np.ndarray | None) -> Embedding:
+    def _embed(self, point: np.ndarray | None, k: int) -> Embedding:
         model = self.robot.model
         if point is None:
             if model.n_effector_dofs == 0:
                 raise ValueError("[plant.load] without a point needs an effector to act on")
             e = model.effector_embedding(0)
             return Embedding(int(e["element"]), np.asarray(e["nodes"]), np.asarray(e["weights"]))
-        return embed_point(model.rest_positions, model.tets, point)
+        try:
+            return embed_point(model, point, f"[plant.load] #{k} point")
+        except _fem.InputError as err:
+            raise SceneError(f"{self.scene.path}: {err}") from None
 
     def reset(self, t: float = 0.0) -> None:
         """Rest mesh, cables at zero, the loads of time ``t``, then equilibrium."""

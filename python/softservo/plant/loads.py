@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from softservo import _fem
 from softservo.plant.config import LoadConfig
 
 
@@ -32,19 +33,20 @@ class Embedding:
     weights: np.ndarray
 
 
-def embed_point(points: np.ndarray, tets: np.ndarray, point: np.ndarray) -> Embedding:
-    """Embed ``point`` (m) in the tetrahedron that contains it, or else the nearest one.
+def embed_point(model: _fem.Model, point: np.ndarray, what: str = "point") -> Embedding:
+    """Embed ``point`` (m) in the model's rest mesh exactly as the core embeds effectors.
 
-    "Nearest" is the element whose smallest barycentric weight is largest (least outside),
-    as the FEM core embeds effectors.
+    The tetrahedron that contains it, or else the nearest one with extrapolated weights
+    (SOFA's rule for points slightly outside a mesh).
+
+    Raises
+    ------
+    softservo._fem.InputError
+        Naming ``what`` if the point lies farther from the mesh than the model's embedding
+        tolerance.
     """
-    x0 = points[tets[:, 0]]
-    edges = np.stack([points[tets[:, i]] - x0 for i in (1, 2, 3)], axis=2)  # (n, 3, 3)
-    rhs = (np.asarray(point, dtype=np.float64) - x0)[:, :, None]
-    lam = np.linalg.solve(edges, rhs)[:, :, 0]  # weights of nodes 1..3
-    weights = np.column_stack([1.0 - lam.sum(axis=1), lam])
-    e = int(np.argmax(weights.min(axis=1)))
-    return Embedding(e, tets[e].astype(np.int64), weights[e].copy())
+    e = model.embed_point(np.asarray(point, dtype=np.float64), what)
+    return Embedding(int(e["element"]), np.asarray(e["nodes"], dtype=np.int64), e["weights"])
 
 
 class LoadSchedule:

@@ -21,6 +21,7 @@ from softservo.plant.config_read import read_config, step_ranges
 from softservo.plant.fem_plant import FemPlant
 from softservo.plant.sensors import IdealObserver, Observer, Sensor
 from softservo.scene import Scene
+from softservo.solver_settings import default
 
 #: Control period of `make_simulated_robot` when none is given (s): the paper's 15 Hz model.
 DEFAULT_DT = 1.0 / 15.0
@@ -271,7 +272,7 @@ def no_mismatch_overrides(scene: Scene, sensor: bool = True) -> dict[str, dict[s
         "young_modulus": scene.young_modulus,
         "poisson_ratio": scene.poisson_ratio,
         "attach_offset": [0.0, 0.0, 0.0],
-        "rtol": float(scene.solver.get("rtol", 1e-6)),  # the core's default
+        "rtol": float(scene.solver.get("rtol", default("rtol"))),
         "actuator": {
             "ticks_per_turn": 0,
             "time_constant": 0.0,

@@ -1,0 +1,35 @@
+"""The factor policy a scene gets: its own, or the default whose Ĵ stays within 1%."""
+
+from __future__ import annotations
+
+import pytest
+
+import softservo
+from softservo.bench import J_ERROR_BOUND, commands, measure_policy
+from softservo.solver_settings import DEFAULT_FACTOR_POLICY, factor_policy_choice
+
+
+def test_the_builtin_diamond_sets_its_own_policy():
+    robot = softservo.load_scene("diamond")
+    policy, reason = factor_policy_choice(robot.scene.solver)
+    assert policy == robot.workspace.factor_policy == "reuse"
+    assert "set by the scene" in reason
+
+
+@pytest.mark.shared
+def test_sofas_diamond_has_no_solver_table_and_gets_the_default(sofa_scene):
+    robot = softservo.load_scene(sofa_scene)
+    assert robot.scene.solver == {}
+    policy, reason = factor_policy_choice(robot.scene.solver)
+    assert policy == robot.workspace.factor_policy == DEFAULT_FACTOR_POLICY
+    assert "default" in reason and "exact-Ĵ" in reason
+
+
+@pytest.mark.shared
+def test_the_default_policy_keeps_j_within_one_percent_in_the_loop(sofa_scene):
+    # The controllers' step (the predictor's exact-Ĵ rule) on SOFA's Diamond, as it loads.
+    robot = softservo.load_scene(sofa_scene)
+    cmds = commands(robot.n_actuators, 12)
+    run = measure_policy(robot, robot.workspace.factor_policy, cmds, 4, exact_jacobian=True)
+    assert max(run.j_error) <= J_ERROR_BOUND
+    assert max(run.factorizations) <= 2  # a fresh factor for Ĵ, at most one more in the solve
