@@ -11,27 +11,17 @@ namespace {
 
 // Free DOFs of the nodes a set of projections can touch (their sparsity pattern).
 std::vector<int> cable_rows(const Model& m) {
-  std::vector<int> rows;
-  for (const Cable& c : m.cables) {
-    for (int node : c.nodes) {
-      for (int i = 0; i < 3; ++i) {
-        if (m.dof[3 * node + i] >= 0) rows.push_back(m.dof[3 * node + i]);
-      }
-    }
-  }
-  return rows;
+  std::vector<int> nodes;
+  for (const Cable& c : m.cables) nodes.insert(nodes.end(), c.nodes.begin(), c.nodes.end());
+  return free_dofs_of(m, nodes);
 }
 
 std::vector<int> effector_rows(const Model& m) {
-  std::vector<int> rows;
+  std::vector<int> nodes;
   for (const Effector& e : m.effectors) {
-    for (int node : e.point.nodes) {
-      for (int i = 0; i < 3; ++i) {
-        if (m.dof[3 * node + i] >= 0) rows.push_back(m.dof[3 * node + i]);
-      }
-    }
+    nodes.insert(nodes.end(), e.point.nodes.begin(), e.point.nodes.end());
   }
-  return rows;
+  return free_dofs_of(m, nodes);
 }
 
 }  // namespace

@@ -285,4 +285,14 @@ void add_free(const Model& m, double alpha, const VecX& free, Points& nodal) {
   }
 }
 
+std::vector<int> free_dofs_of(const Model& m, const std::vector<int>& nodes) {
+  std::vector<int> out;
+  for (int node : nodes) {
+    for (int i = 0; i < 3; ++i) {
+      if (m.dof[3 * node + i] >= 0) out.push_back(m.dof[3 * node + i]);
+    }
+  }
+  return out;
+}
+
 }  // namespace fem

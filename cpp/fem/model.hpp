@@ -123,6 +123,8 @@ EmbeddedPoint embed_in_model(const Model& m, const Vec3& p, const std::string& w
 void gather_free(const Model& m, const Points& nodal, VecX& free);
 void scatter_free(const Model& m, const VecX& free, Points& nodal);
 void add_free(const Model& m, double alpha, const VecX& free, Points& nodal);
+// The free DOFs of these nodes, in order (fixed nodes contribute none).
+std::vector<int> free_dofs_of(const Model& m, const std::vector<int>& nodes);
 
 // Position of an embedded point for node positions x (3 x n).
 inline Vec3 embedded_position(const EmbeddedPoint& p, const Points& x) {

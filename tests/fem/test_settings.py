@@ -91,7 +91,7 @@ def test_settings_object_round_trip_and_effects(box_model):
     s = settings_from({"factor_policy": "background", "rtol": 1e-8, "predictor_order": 0})
     ws.settings = s
     assert (ws.factor_policy, ws.rtol, ws.predictor_order) == ("background", 1e-8, 0)
-    ws.set_cable_displacement(np.array([0.0]))  # starts the worker
+    ws.set_cable_displacement(np.zeros(0))  # starts the worker
     ws.settings = settings_from({"factor_policy": "every_step"})  # joins it
     assert ws.factor_policy == "every_step" and ws.rtol == _fem.SolverSettings().rtol
     with pytest.raises(_fem.InputError, match="unknown solver setting 'rtool'"):
@@ -115,7 +115,7 @@ def test_scene_solver_table_takes_every_core_setting(write_scene):
         ('[solver]\nfactor_policy = "sometimes"\n', "factor_policy", "'background'"),
         ("[solver]\nmax_iterations = 1.5\n", "max_iterations", "must be an integer"),
         ("[solver]\npredictor_order = 5\n", "predictor_order", "0, 1 or 2"),
-        ("[solver]\nrtoll = 1e-6\n", "rtoll", "unknown key 'rtoll'"),
+        ("[solver]\nrtoll = 1e-6\n", "rtoll", r"unknown key '\[solver\] rtoll'"),
         ("[plant]\nmax_iterations = 0\n", "max_iterations", r"\[plant\] max_iterations must be >= 1"),
         ("[plant]\nanderson_depth = 40\n", "anderson_depth", r"\[plant\] anderson_depth"),
     ],
