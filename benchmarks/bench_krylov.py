@@ -19,7 +19,9 @@ one mesh, in the same run:
 
     .venv/bin/python benchmarks/bench_krylov.py [--scene PATH] [--steps N] [--json]
 
-Timings on the shared 2-core machine are noisy: medians, and the ratio in the same run.
+Times are CPU times (``time.process_time``; every part is single-threaded, one factor
+thread), medians over the steps: on the shared 2-core machine wall times stretch several
+fold, CPU times much less. The ratio is measured in the same run.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from rich.console import Console
 from rich.table import Table
 
 import softservo
+from softservo import _fem
 from softservo.bench import RTOL, commands, machine, ramp_to_circle
 
 REPO = Path(__file__).resolve().parents[1]
@@ -96,12 +99,13 @@ def first_within(history, J_fresh, bound):
 
 
 def timed(fn, repeats=5):
-    """Median wall time of `fn()` (s)."""
+    """Median CPU time of `fn()` (s): single-threaded work, so close to what an idle core
+    takes, and far less stretched than wall time on the shared machine."""
     out = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fn()
-        out.append(time.perf_counter() - t0)
+        out.append(time.process_time() - t0)
     return float(np.median(out))
 
 
@@ -115,9 +119,16 @@ def run(scene: Path, steps: int, warmup: int) -> dict[str, Any]:
     HeT = np.array(ws.effector_projection)
     rows: dict[str, list[float]] = {
         k: []
-        for k in ("fresh", "assembly", "product", "precondition", "it_1pct", "it_01pct", "stale")
+        for k in (
+            "fresh",
+            "product",
+            "precondition",
+            "it_1pct",
+            "it_01pct",
+            "stale",
+            "stale_ms",
+        )
     }
-    age_ms = []
     ws.refactorize()
     for k, cmd in enumerate(cmds):
         # The factor is the previous converged state's (refactorised below): what the
@@ -127,20 +138,18 @@ def run(scene: Path, steps: int, warmup: int) -> dict[str, Any]:
             ws.refactorize()
             continue
         HaT = np.array(ws.cable_projection)
-        t0 = time.perf_counter()
         K = symmetric(ws)
-        rows["assembly"].append(time.perf_counter() - t0)  # with the SciPy conversion
         J_stale = np.array(robot.jacobian(fresh=False))
+        rows["stale_ms"].append(timed(lambda: robot.jacobian(fresh=False)))
         history = [J_stale, *pcg_jacobians(K, ws.factor_solve, HaT, HeT, MAX_PCG)]
         v = HaT[:, 0].copy()
         rows["product"].append(timed(lambda K=K, v=v: K @ v))
         rows["precondition"].append(timed(lambda v=v: ws.factor_solve(v)))
         x, lam = robot.node_positions().copy(), robot.cable_tension().copy()
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         ws.refactorize()
         J_fresh = np.array(robot.jacobian(fresh=False))
-        rows["fresh"].append(time.perf_counter() - t0)
-        age_ms.append(1e3 * ws.stats.t_factor)
+        rows["fresh"].append(time.process_time() - t0)
         assert np.allclose(robot.node_positions(), x) and np.allclose(robot.cable_tension(), lam)
         rows["stale"].append(float(np.linalg.norm(J_stale - J_fresh) / np.linalg.norm(J_fresh)))
         for bound, key in zip(BOUNDS, ("it_1pct", "it_01pct"), strict=True):
@@ -151,7 +160,8 @@ def run(scene: Path, steps: int, warmup: int) -> dict[str, Any]:
     med = {k: float(np.nanmedian(v)) for k, v in rows.items()}
     n_cols = robot.n_actuators
     estimates = {
-        key: (assembly if med[key] > 0 else 0.0)
+        key: med["stale_ms"]
+        + (assembly if med[key] > 0 else 0.0)
         + n_cols * med[key] * (med["product"] + med["precondition"])
         for key in ("it_1pct", "it_01pct")
     }
@@ -162,6 +172,7 @@ def run(scene: Path, steps: int, warmup: int) -> dict[str, Any]:
         "steps": steps,
         "fresh_ms": 1e3 * med["fresh"],
         "assembly_ms": 1e3 * assembly,
+        "stale_compliance_ms": 1e3 * med["stale_ms"],
         "product_ms": 1e3 * med["product"],
         "precondition_ms": 1e3 * med["precondition"],
         "stale_j_error": {"median": med["stale"], "max": float(np.max(rows["stale"]))},
@@ -182,6 +193,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=40)
     parser.add_argument("--warmup", type=int, default=5)
     parser.add_argument("--json", action="store_true")
+    _fem.set_factor_threads(1)
     args = parser.parse_args()
     if not args.scene.is_file():
         raise SystemExit(f"bench_krylov: scene {args.scene} not found (set SOFTSERVO_SHARED)")
@@ -197,6 +209,11 @@ def main() -> None:
     table.add_column("note")
     table.add_row(
         "fresh: assembly + factorisation + Waa, Wea, J", f"{result['fresh_ms']:.2f}", "measured"
+    )
+    table.add_row(
+        "  Waa, Wea, J from the stale factor (core)",
+        f"{result['stale_compliance_ms']:.3f}",
+        "measured",
     )
     table.add_row("  tangent assembly (core)", f"{result['assembly_ms']:.2f}", "measured")
     table.add_row("  one product K v (SciPy CSC)", f"{result['product_ms']:.3f}", "measured")

@@ -99,6 +99,7 @@ def test_table_shows_every_policy_and_the_sofa_reference(summary):
         assert policy in text
     assert "SOFA (reference)" in text and "not measured" in text
     assert "exact-Ĵ rule" in text and "diamond gets factor_policy 'reuse'" in text
+    assert "set by the scene's [solver] table" in text
 
 
 def test_the_baseline_is_added_to_a_policy_subset(capsys):

@@ -6,6 +6,7 @@ import pytest
 
 import softservo
 from softservo.bench import J_ERROR_BOUND, commands, measure_policy
+from softservo.cli.bench import exact_jacobian_step
 from softservo.solver_settings import DEFAULT_FACTOR_POLICY, factor_policy_choice
 
 
@@ -30,6 +31,7 @@ def test_the_default_policy_keeps_j_within_one_percent_in_the_loop(sofa_scene):
     # The controllers' step (the predictor's exact-Ĵ rule) on SOFA's Diamond, as it loads.
     robot = softservo.load_scene(sofa_scene)
     cmds = commands(robot.n_actuators, 12)
-    run = measure_policy(robot, robot.workspace.factor_policy, cmds, 4, exact_jacobian=True)
+    policy = robot.workspace.factor_policy
+    run = measure_policy(robot, policy, cmds, 4, model_step=exact_jacobian_step)
     assert max(run.j_error) <= J_ERROR_BOUND
     assert max(run.factorizations) <= 2  # a fresh factor for Ĵ, at most one more in the solve

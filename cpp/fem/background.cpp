@@ -37,6 +37,7 @@ void BackgroundFactorizer::submit(const Points& x, const std::vector<Eigen::Quat
     rotation_in_ = rotation;
     lambda_in_ = lambda;
     pending_ = true;
+    offered_ += 1;
   }
   wake_.notify_one();
 }
@@ -51,6 +52,23 @@ bool BackgroundFactorizer::take(std::unique_ptr<SparseCholesky>& factor) {
   if (!ready_) return false;
   std::swap(factor, ready_factor_);
   ready_ = false;
+  taken_offer_ = ready_offer_;
+  return true;
+}
+
+bool BackgroundFactorizer::take_previous(std::unique_ptr<SparseCholesky>& factor) {
+  std::unique_lock<std::mutex> lock(mutex_);
+  const long target = offered_ > 1 ? offered_ - 1 : offered_;
+  if (target == 0 || taken_offer_ >= target) return false;
+  done_.wait(lock, [&] { return !error_.empty() || (ready_ && ready_offer_ >= target); });
+  if (!error_.empty()) {
+    const std::string what = error_;
+    error_.clear();
+    throw Error("background factorisation failed: " + what);
+  }
+  std::swap(factor, ready_factor_);
+  ready_ = false;
+  taken_offer_ = ready_offer_;
   return true;
 }
 
@@ -63,6 +81,7 @@ void BackgroundFactorizer::run() {
     std::swap(rotation_in_, rotation_work_);
     std::swap(lambda_in_, lambda_work_);
     pending_ = false;
+    const long offer = offered_;
     lock.unlock();
     std::string error;
     try {
@@ -75,12 +94,15 @@ void BackgroundFactorizer::run() {
     lock.lock();
     if (!error.empty()) {
       error_ = error;
+      done_.notify_all();
       continue;
     }
     // The newest factor wins; an unclaimed older one becomes the next work buffer.
     std::swap(work_, ready_factor_);
     ready_ = true;
+    ready_offer_ = offer;
     completed_ += 1;
+    done_.notify_all();
   }
 }
 

@@ -31,6 +31,10 @@ class BackgroundFactorizer {
   // Swaps a finished factor into `factor` (the old one goes back to the worker) and returns
   // true, or returns false if none is ready. Rethrows a failure of the worker.
   bool take(std::unique_ptr<SparseCholesky>& factor);
+  // Waits until the worker has factorised the state offered before the latest one (or the
+  // latest, if only one is outstanding), then swaps it in as take() does. Returns false at
+  // once if nothing was offered.
+  bool take_previous(std::unique_ptr<SparseCholesky>& factor);
 
   TangentKind kind() const { return kind_; }
   long completed() const { return completed_; }
@@ -42,8 +46,11 @@ class BackgroundFactorizer {
   const Model& model_;
   const TangentKind kind_;
   std::mutex mutex_;
-  std::condition_variable wake_;
+  std::condition_variable wake_, done_;
   bool stop_ = false, pending_ = false, ready_ = false;
+  long offered_ = 0;      // states offered so far
+  long ready_offer_ = 0;  // the offer the ready factor belongs to
+  long taken_offer_ = 0;  // the offer of the factor last swapped out
   Points x_in_, x_work_;
   std::vector<Eigen::Quaterniond> rotation_in_, rotation_work_;
   VecX lambda_in_, lambda_work_, values_;

@@ -35,6 +35,10 @@ void update_actuator_solves(const Model& m, Workspace& ws) {
 
 const MatX& update_compliance(const Model& m, Workspace& ws, bool fresh) {
   const auto t0 = std::chrono::steady_clock::now();
+  if (!fresh && ws.settings.background_wait &&
+      ws.settings.factor_policy == FactorPolicy::Background) {
+    take_background_factor(ws, true);  // the previous equilibrium's factor, waited for
+  }
   if (!ws.factor->ok() || (fresh && !ws.factor_current)) refactorize(m, ws);
   update_actuator_solves(m, ws);
   if (!ws.Ye_current && m.n_effector_dofs() > 0) {

@@ -131,20 +131,14 @@ void apply_step(const Model& m, Workspace& ws, double alpha) {
 }
 
 // Background policy: start the worker on first use, and swap in the factor it finished.
-void take_background_factor(const Model& m, Workspace& ws) {
+void start_or_take_background_factor(const Model& m, Workspace& ws) {
   if (ws.background && ws.background->kind() != ws.settings.tangent) ws.background.reset();
   if (!ws.background) {
     if (!ws.factor->ok()) refactorize(m, ws);
     ws.background = std::make_unique<BackgroundFactorizer>(m, ws.settings.tangent, *ws.factor);
     return;
   }
-  if (ws.background->take(ws.factor)) {
-    ws.background_swaps += 1;
-    ws.factor_current = false;
-    ws.factor_age = 0;
-    ws.Ye_current = false;
-    ws.stats.tangent_consistent = !ws.background->last_fell_back();
-  }
+  take_background_factor(ws, false);
 }
 
 // Mixes the modified-Newton step (ws.dx, dlambda) with the previous ones (Anderson). Tensions
@@ -191,7 +185,7 @@ void solve_fixed_commands(const Model& m, Workspace& ws) {
   double previous = std::numeric_limits<double>::infinity();
   ws.stats.history.clear();
   ws.anderson.clear();
-  if (s.factor_policy == FactorPolicy::Background) take_background_factor(m, ws);
+  if (s.factor_policy == FactorPolicy::Background) start_or_take_background_factor(m, ws);
   for (int it = 0;; ++it) {
     const Measure now = measure(m, ws);
     ws.stats.residual = now.residual;

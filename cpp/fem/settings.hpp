@@ -32,6 +32,7 @@ struct SolverSettings {
   int predictor_order = 2;            // extrapolate the equilibrium path (0 = off, 1, 2)
   bool mixed_precision = true;        // modified Newton solves on a single-precision factor
   bool simd_elements = true;          // corotational elements four at a time
+  bool background_wait = false;       // Background: J waits for the previous equilibrium's factor
 };
 
 // Throws InputError naming the first setting out of its range; allocates nothing otherwise.

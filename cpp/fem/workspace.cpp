@@ -53,6 +53,19 @@ void set_setting(Workspace& ws, const std::string& name, const SettingValue& val
   apply_settings(ws, next);
 }
 
+bool take_background_factor(Workspace& ws, bool wait_for_previous) {
+  if (!ws.background) return false;
+  const bool took =
+      wait_for_previous ? ws.background->take_previous(ws.factor) : ws.background->take(ws.factor);
+  if (!took) return false;
+  ws.background_swaps += 1;
+  ws.factor_current = false;
+  ws.factor_age = 0;
+  ws.Ye_current = false;
+  ws.stats.tangent_consistent = !ws.background->last_fell_back();
+  return true;
+}
+
 void reanalyze(Workspace& ws, const SparseCholesky::Options& options) {
   const Model& m = *ws.model;
   ws.factor->analyze(m.n_free, m.K_colptr.data(), m.K_rowidx.data(), options);

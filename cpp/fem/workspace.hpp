@@ -101,6 +101,11 @@ void apply_settings(Workspace& ws, const SolverSettings& settings);
 // Sets one setting by name (see set_setting), with the effects of apply_settings.
 void set_setting(Workspace& ws, const std::string& name, const SettingValue& value);
 
+// Background policy: swaps in the worker's newest finished factor (none ready: false). With
+// `wait_for_previous`, first waits until the worker has factorised the equilibrium before the
+// latest one, so the factor is at most one equilibrium old.
+bool take_background_factor(Workspace& ws, bool wait_for_previous);
+
 // Redoes the symbolic analysis of K (ordering: -1 CHOLMOD's default, else a CHOLMOD ordering
 // method) and drops everything computed with the old one.
 void reanalyze(Workspace& ws, const SparseCholesky::Options& options);

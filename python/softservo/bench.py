@@ -26,7 +26,11 @@ from softservo.robot import Robot
 from softservo.solver_settings import FACTOR_POLICIES
 
 #: Factor policies the core supports, in the order they are measured: label -> settings.
-POLICIES: dict[str, dict[str, Any]] = {p: {"factor_policy": p} for p in FACTOR_POLICIES}
+POLICIES: dict[str, dict[str, Any]] = {
+    **{p: {"factor_policy": p} for p in FACTOR_POLICIES},
+    # The worker's factor pipelined one equilibrium behind: J waits for it (docs/fem.md).
+    "background_wait": {"factor_policy": "background", "background_wait": True},
+}
 #: The in-run baseline: plain Newton, a fresh tangent factorised at every iteration.
 BASELINE_POLICY = "every_iteration"
 #: Relative residual of every equilibrium.
@@ -223,25 +227,6 @@ def stale_step(robot: Any) -> ModelStep:
     return step
 
 
-def exact_jacobian_step(robot: Any) -> ModelStep:
-    """The step as the controllers take it: `SimulationPredictor` with its exact-Ĵ rule.
-
-    The solve's own factor only where it is one Newton update from the converged state, a
-    fresh factorisation otherwise; Ĵ, Waa and λ read once per step.
-    """
-    from softservo.control.predictor import SimulationPredictor  # the loop's own rule
-
-    predictor = SimulationPredictor(robot, with_tension=True)  # resets the robot
-
-    def step(cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        predictor.command = np.array(robot.workspace.cable_command)  # wherever it was put
-        predictor.advance(cmd - predictor.command)
-        state = predictor.state()
-        return state.effector, state.jacobian
-
-    return step
-
-
 def time_steps(
     robot: Any,
     run: Run,
@@ -274,7 +259,7 @@ def time_steps(
     on_step : callable, optional
         Called after each step (a progress bar's advance).
     model_step : callable, optional
-        What one step does (`stale_step` of `robot` by default, or `exact_jacobian_step`).
+        What one step does (`stale_step` of `robot` by default).
     """
     step = model_step if model_step is not None else stale_step(robot)
     deadline = time.perf_counter() + budget
@@ -355,7 +340,7 @@ def measure_policy(
     j_every: int = 1,
     increment: float = INCREMENT,
     on_step: Callable[[], None] | None = None,
-    exact_jacobian: bool = False,
+    model_step: Callable[[Any], ModelStep] = stale_step,
 ) -> Run:
     """Time one factor policy: ramp to the circle, `warmup` untimed steps, then the rest.
 
@@ -378,8 +363,9 @@ def measure_policy(
         Largest cable increment of the ramp (m).
     on_step : callable, optional
         Called after each warm-up step, timed step and J check.
-    exact_jacobian : bool
-        Time `exact_jacobian_step` (the controllers' exact-Ĵ rule) instead of `stale_step`.
+    model_step : callable
+        Makes the step to time from the run's robot (before its ramp): `stale_step`, or the
+        controllers' step of ``softservo.cli.bench.exact_jacobian_step``.
 
     Returns
     -------
@@ -394,7 +380,7 @@ def measure_policy(
     robot = proto.spawn()
     apply_policy(robot, policy)
     robot.workspace.rtol = RTOL
-    step = exact_jacobian_step(robot) if exact_jacobian else stale_step(robot)
+    step = model_step(robot)
     ramp_to_circle(robot, increment)
     run, warm = Run("softservo", policy), Run("warmup", policy)
     time_steps(robot, warm, cmds[:warmup], on_step=on_step, model_step=step)

@@ -105,3 +105,15 @@ def test_every_step_refactorises_only_when_a_large_step_stops_contracting():
     robot.set_cable_displacement(np.array([0.012, 0.0012, 0.0012, 0.0012]))  # 10.8 mm
     assert robot.stats.factorizations > 1
     assert robot.stats.residual <= robot.workspace.rtol
+
+
+@pytest.mark.shared
+def test_background_wait_keeps_the_factor_one_equilibrium_old(diamond):
+    # J with fresh=False waits for the worker's factor of the previous equilibrium: on the
+    # benchmark circle (0.5 mm steps) that keeps J within 1% of a fresh one, where plain
+    # background's factor lags several steps (docs/benchmarks.md).
+    from softservo.bench import commands, measure_policy
+
+    run = measure_policy(diamond, "background_wait", commands(4, 14), 4)
+    assert max(run.j_error) <= 0.01
+    assert max(run.residual) <= 1e-6

@@ -17,7 +17,9 @@ import sys
 import time
 from typing import Any
 
+import numpy as np
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import Progress
 from rich.table import Table
 
@@ -29,18 +31,38 @@ from softservo.bench import (
     POLICIES,
     RTOL,
     SOFA_REFERENCE_HZ,
+    ModelStep,
     PolicyUnavailable,
     commands,
     machine,
     max_increment,
     measure_policy,
+    stale_step,
 )
 from softservo.cli.common import CliError, print_json
+from softservo.control.predictor import SimulationPredictor
 from softservo.solver_settings import factor_policy_choice
 
-DEFAULT_STEPS = 200  # timed steps per policy: ~15 s in all on the built-in diamond
+DEFAULT_STEPS = 200  # timed steps per policy and kind of step: ~30 s on the built-in diamond
 DEFAULT_WARMUP = 25
 SOFA_NOTE = "quoted from the project brief (the paper's model loop), not measured here"
+
+
+def exact_jacobian_step(robot: Any) -> ModelStep:
+    """The step as the controllers take it: `SimulationPredictor` with its exact-Ĵ rule.
+
+    The solve's own factor only where it is one Newton update from the converged state, a
+    fresh factorisation otherwise; Ĵ, Waa and λ read once per step.
+    """
+    predictor = SimulationPredictor(robot, with_tension=True)  # resets the robot
+
+    def step(cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        predictor.command = np.array(robot.workspace.cable_command)  # wherever it was put
+        predictor.advance(cmd - predictor.command)
+        state = predictor.state()
+        return state.effector, state.jacobian
+
+    return step
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -164,9 +186,8 @@ def benchmark(
             label = f"{policy}{' (exact Ĵ)' if exact else ''}"
             progress.update(task, description=label)
             try:
-                run = measure_policy(
-                    robot, policy, cmds, warmup, on_step=advance, exact_jacobian=exact
-                )
+                step = exact_jacobian_step if exact else stale_step
+                run = measure_policy(robot, policy, cmds, warmup, on_step=advance, model_step=step)
             except PolicyUnavailable as err:
                 out["notes"].append(f"{label} skipped: {err}")
                 continue
@@ -253,7 +274,8 @@ def print_table(result: dict[str, Any], console: Console) -> None:
 def _print_scene_policy(result: dict[str, Any], console: Console) -> None:
     choice = result["scene_policy"]
     console.print(
-        f"[bold]{result['scene']} gets factor_policy {choice['policy']!r}[/]: {choice['reason']}."
+        f"[bold]{result['scene']} gets factor_policy {choice['policy']!r}[/]: "
+        f"{escape(choice['reason'])}."
     )
     rates = ", ".join(f"{p} {hz:.1f} Hz" for p, hz in choice["rates_hz"].items())
     if choice["fastest_within_bound"] is None:
