@@ -220,13 +220,19 @@ def scene_policy(robot: softservo.Robot, exact: dict[str, dict[str, Any]]) -> di
     """
     policy, reason = factor_policy_choice(robot.scene.solver)
     within = {p: s["rate_hz"] for p, s in exact.items() if s["j_error_within_bound"]}
+    within_cpu = {p: s["rate_cpu_hz"] for p, s in exact.items() if s["j_error_within_bound"]}
     fastest = max(within, key=within.__getitem__) if within else None
+    fastest_cpu = max(within_cpu, key=within_cpu.__getitem__) if within_cpu else None
     return {
         "policy": policy,
         "reason": reason,
         "fastest_within_bound": fastest,
         "rates_hz": within,
         "agrees": fastest == policy,
+        # CPU time (all threads): far less stretched by other jobs on a shared machine, but
+        # it counts a worker thread's factorisations too.
+        "fastest_within_bound_cpu": fastest_cpu,
+        "rates_cpu_hz": within_cpu,
     }
 
 
@@ -281,11 +287,13 @@ def _print_scene_policy(result: dict[str, Any], console: Console) -> None:
     if choice["fastest_within_bound"] is None:
         console.print("[yellow]No policy kept Ĵ within the bound in this run.")
         return
+    cpu = ", ".join(f"{p} {hz:.1f} Hz" for p, hz in choice["rates_cpu_hz"].items())
     style = "" if choice["agrees"] else "[yellow]"
     console.print(
         f"{style}Measured here with the exact-Ĵ rule, the fastest with J within "
-        f"{100 * result['j_error_bound']:g}%: {choice['fastest_within_bound']} ({rates})."
-        + ("" if choice["agrees"] else " It differs from the scene's policy in this run.")
+        f"{100 * result['j_error_bound']:g}%: {choice['fastest_within_bound']} by wall time "
+        f"({rates}); {choice['fastest_within_bound_cpu']} by CPU time ({cpu})."
+        + ("" if choice["agrees"] else " The wall-time winner differs from the scene's policy.")
     )
 
 
