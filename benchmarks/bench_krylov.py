@@ -17,7 +17,7 @@ one mesh, in the same run:
 - the estimated PCG cost = assembly + columns x iterations x (product + preconditioner),
   against the fresh path's median.
 
-    .venv/bin/python benchmarks/bench_krylov.py [--scene PATH] [--steps N] [--json]
+    .venv/bin/python benchmarks/bench_krylov.py [--scene PATH] [--mesh VTU] [--steps N] [--json]
 
 Times are CPU times (``time.process_time``; every part is single-threaded, one factor
 thread), medians over the steps: on the shared 2-core machine wall times stretch several
@@ -47,7 +47,7 @@ from softservo.bench import RTOL, commands, machine, ramp_to_circle
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("SOFTSERVO_SHARED", REPO.parent / "shared"))
 DEFAULT_SCENE = SHARED / "meshes" / "diamond_sofa.toml"
-MAX_PCG = 60
+MAX_PCG = 15
 BOUNDS = (1e-2, 1e-3)
 
 
@@ -109,8 +109,10 @@ def timed(fn, repeats=5):
     return float(np.median(out))
 
 
-def run(scene: Path, steps: int, warmup: int) -> dict[str, Any]:
-    robot = softservo.load_scene(scene)
+def run(scene: Path, steps: int, warmup: int, mesh: Path | None = None) -> dict[str, Any]:
+    info = machine()
+    spec = softservo.read_scene(scene)
+    robot = softservo.Robot(spec if mesh is None else spec.with_mesh(mesh))
     ws = robot.workspace
     ws.factor_policy = "reuse"
     ws.rtol = RTOL
@@ -166,7 +168,7 @@ def run(scene: Path, steps: int, warmup: int) -> dict[str, Any]:
         for key in ("it_1pct", "it_01pct")
     }
     return {
-        "scene": str(scene),
+        "scene": str(scene) + ("" if mesh is None else f" on {mesh.name}"),
         "n_elements": robot.n_elements,
         "n_free": int(robot.model.n_free),
         "steps": steps,
@@ -183,13 +185,14 @@ def run(scene: Path, steps: int, warmup: int) -> dict[str, Any]:
         },
         "pcg_estimate_ms": {k: 1e3 * v for k, v in estimates.items()},
         "ratio_fresh_over_pcg": {k: med["fresh"] / v for k, v in estimates.items()},
-        "machine": {**machine(), "load_average_end": list(os.getloadavg())},
+        "machine": {**info, "load_average_end": list(os.getloadavg())},
     }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scene", type=Path, default=DEFAULT_SCENE)
+    parser.add_argument("--mesh", type=Path, default=None, help="another mesh for the scene")
     parser.add_argument("--steps", type=int, default=40)
     parser.add_argument("--warmup", type=int, default=5)
     parser.add_argument("--json", action="store_true")
@@ -197,7 +200,7 @@ def main() -> None:
     args = parser.parse_args()
     if not args.scene.is_file():
         raise SystemExit(f"bench_krylov: scene {args.scene} not found (set SOFTSERVO_SHARED)")
-    result = run(args.scene, args.steps, args.warmup)
+    result = run(args.scene, args.steps, args.warmup, args.mesh)
     if args.json:
         print(json.dumps(result, indent=2))
         return
