@@ -10,17 +10,22 @@ import cv2
 import numpy as np
 
 from . import trajectories as traj
-from .arguments import (
+from .cli_common import (
     MAX_IMAGE_SIDE,
     MIN_IMAGE_SIDE,
+    console,
+    emit,
     frame_rate,
     image_size,
     integer,
     number,
+    options,
+    parse_floats,
+    parse_points,
     positive,
+    progress_bar,
     staged_folder,
 )
-from .cli_common import console, emit, options, parse_floats, parse_points, progress_bar
 from .csv_format import PositionsWriter, read_positions
 from .errors import UsageError
 from .rig import Rig

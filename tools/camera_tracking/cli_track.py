@@ -10,17 +10,23 @@ from typing import Any
 import numpy as np
 from rich.table import Table
 
-from .arguments import (
+from .boards import read_grey
+from .cli_common import (
     GREY_MAX,
+    PROG,
+    console,
+    emit,
     frame_rate,
     grey_threshold,
     integer,
+    name_value,
+    options,
+    parse_points,
     positive,
+    progress_bar,
     staged_file,
     terminate_as_interrupt,
 )
-from .boards import read_grey
-from .cli_common import PROG, console, emit, name_value, options, parse_points, progress_bar
 from .csv_format import PositionsTable, PositionsWriter, read_positions
 from .detection import DetectorSettings
 from .errors import UsageError
