@@ -66,5 +66,6 @@ inline py::array_t<double> matrix_array(const fem::MatX& m) {
 void define_errors(py::module_& m);
 void define_model(py::module_& m);
 void define_workspace(py::module_& m);
+void define_reduced(py::module_& m);
 
 }  // namespace bindings

@@ -11,6 +11,7 @@ PYBIND11_MODULE(_fem, m) {
   bindings::define_errors(m);
   bindings::define_model(m);
   bindings::define_workspace(m);
+  bindings::define_reduced(m);
   m.def("set_factor_threads", &fem::set_factor_threads, py::arg("n"),
         "Threads CHOLMOD and its BLAS may use per factorisation (default 1).");
   m.def("factor_threads", &fem::factor_threads);

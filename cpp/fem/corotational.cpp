@@ -4,16 +4,14 @@
 
 namespace fem {
 
-bool corotational_tangent(const Mat3& F, const Mat3& R, const Eigen::Matrix<double, 3, 4>& G,
-                          double V, double mu, double lambda, TangentKind kind, Mat12& K) {
-  // In the 9-dim space of dF the material tangent is
-  //   C = 2 mu I + lambda r r^T + sum_kl D_kl t_k t_l^T,   r = vec(R), t_k = vec(R [e_k]x),
-  // with the twist block B = 2 mu I + 2 c (tr(S) I - S)^-1, c = lambda tr(S - I) - 2 mu, and
+Mat3 corotational_twist(const Mat3& F, const Mat3& R, double mu, double lambda, TangentKind kind,
+                        bool& projected) {
+  // The twist block B = 2 mu I + 2 c (tr(S) I - S)^-1, c = lambda tr(S - I) - 2 mu, and
   // D = (B~ - 2 mu I) / 2 for the chosen B~ (B, its PSD part, or 0 for SOFA's tangent).
   Mat3 S = R.transpose() * F;
   S = 0.5 * (S + S.transpose()).eval();
   const double trS = S.trace();
-  bool projected = false;
+  projected = false;
   Mat3 Bt = Mat3::Zero();
   if (kind != TangentKind::FixedRotation) {
     const Mat3 Minv = (trS * Mat3::Identity() - S).inverse();
@@ -29,7 +27,15 @@ bool corotational_tangent(const Mat3& F, const Mat3& R, const Eigen::Matrix<doub
       }
     }
   }
-  const Mat3 D = 0.5 * (Bt - 2.0 * mu * Mat3::Identity());
+  return 0.5 * (Bt - 2.0 * mu * Mat3::Identity());
+}
+
+bool corotational_tangent(const Mat3& F, const Mat3& R, const Eigen::Matrix<double, 3, 4>& G,
+                          double V, double mu, double lambda, TangentKind kind, Mat12& K) {
+  // In the 9-dim space of dF the material tangent is
+  //   C = 2 mu I + lambda r r^T + sum_kl D_kl t_k t_l^T   (see corotational_twist).
+  bool projected = false;
+  const Mat3 D = corotational_twist(F, R, mu, lambda, kind, projected);
 
   // Columns of g: the 12-vectors <dF, r> and <dF, t_k> as functions of the nodal dx.
   Eigen::Matrix<double, 12, 4> g;

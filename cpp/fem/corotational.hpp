@@ -29,6 +29,12 @@ inline double corotational_energy(const Mat3& F, const Mat3& R, double mu, doubl
   return mu * (F - R).squaredNorm() + 0.5 * lambda * tr * tr;
 }
 
+// The twist coefficients D (3 x 3) of the tangent in the 9-dim space of dF,
+//   C = 2 mu I + lambda r r^T + sum_kl D_kl t_k t_l^T,   r = vec(R), t_k = vec(R [e_k]x),
+// for the chosen kind; `projected` is set when kind == Projected changed them.
+Mat3 corotational_twist(const Mat3& F, const Mat3& R, double mu, double lambda, TangentKind kind,
+                        bool& projected);
+
 // Element tangent stiffness (12 x 12, N/m, DOF order node-major) for gradients G (3 x 4,
 // grad N_a per column) and rest volume V. Returns true when kind == Projected changed the
 // consistent tangent of this element.

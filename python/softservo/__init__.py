@@ -6,6 +6,7 @@ The public face of the package: scenes, the FEM robot, and the errors the core r
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from softservo._fem import (
     ConvergenceError,
@@ -20,6 +21,9 @@ from softservo.mesh_io import MeshError, read_tet_mesh
 from softservo.robot import Robot
 from softservo.scene import Scene, build_model, read_scene
 from softservo.toml_check import SceneError
+
+if TYPE_CHECKING:
+    from softservo.reduction import ReducedRobot
 
 __all__ = [
     "BUILTIN_SCENES",
@@ -37,6 +41,7 @@ __all__ = [
     "build_model",
     "find_scene",
     "load_scene",
+    "model_of",
     "read_scene",
     "read_tet_mesh",
 ]
@@ -60,7 +65,7 @@ def find_scene(scene: str | Path) -> Scene:
     raise SceneError(f"unknown scene {text!r}: not a built-in scene ({known}) nor a scene file")
 
 
-def load_scene(scene: str | Path) -> Robot:
+def load_scene(scene: str | Path) -> Robot | ReducedRobot:
     """Load a robot from a built-in scene name or a scene file.
 
     Parameters
@@ -70,8 +75,9 @@ def load_scene(scene: str | Path) -> Robot:
 
     Returns
     -------
-    Robot
-        The robot in equilibrium under gravity with its cables at zero displacement.
+    Robot or ReducedRobot
+        The robot in equilibrium under gravity with its cables at zero displacement; the
+        reduced-order robot (same methods) if the scene has a ``[reduction]`` table.
 
     Examples
     --------
@@ -80,4 +86,19 @@ def load_scene(scene: str | Path) -> Robot:
     >>> robot.n_actuators, robot.effector_position().shape
     (4, (3,))
     """
-    return Robot(find_scene(scene))
+    return model_of(find_scene(scene))
+
+
+def model_of(scene: Scene) -> Robot | ReducedRobot:
+    """The robot model of a scene: the reduced-order robot if it has a ``[reduction]`` table.
+
+    Raises
+    ------
+    SceneError
+        If the scene's reduced model file is missing or was built for another model.
+    """
+    if scene.reduction_file is not None:
+        from softservo.reduction import load_reduced
+
+        return load_reduced(scene)
+    return Robot(scene)

@@ -24,7 +24,7 @@ from softservo.toml_check import SceneError, SourceText, TableReader
 LENGTH_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
 TOP_KEYS = (
     "length_unit", "name", "description", "mesh", "material", "gravity", "fixed", "effector",
-    "cable", "solver", "plant", "sensor",
+    "cable", "solver", "plant", "sensor", "reduction",
 )  # fmt: skip
 LAWS = ("corotational", "neohookean")
 
@@ -77,6 +77,9 @@ class Scene:
     plant, sensor : dict
         The ``[plant]`` and ``[sensor]`` tables as written (validated by the simulated robot,
         lengths still in ``length_unit``).
+    reduction_file : pathlib.Path or None
+        ``[reduction] file``: a reduced-order model (``softservo reduce``) that `load_scene`
+        runs instead of the full model (docs/reduction.md).
     """
 
     name: str
@@ -100,6 +103,7 @@ class Scene:
     solver: dict[str, Any] = field(default_factory=dict)
     plant: dict[str, Any] = field(default_factory=dict)
     sensor: dict[str, Any] = field(default_factory=dict)
+    reduction_file: Path | None = None
 
     @property
     def unit_scale(self) -> float:
@@ -220,6 +224,14 @@ def _read_solver(t: TableReader | None) -> dict[str, Any]:
     return read_solver_settings(t)
 
 
+def _read_reduction(t: TableReader | None, path: Path) -> Path | None:
+    if t is None:
+        return None
+    t.reject_unknown(("file",))
+    file = Path(t.string("file"))
+    return file if file.is_absolute() else path.parent / file
+
+
 def parse_scene(text: str, path: Path, name: str | None = None) -> Scene:
     """Parse the text of a scene file (see `read_scene`)."""
     source = SourceText(path, text)
@@ -269,6 +281,7 @@ def parse_scene(text: str, path: Path, name: str | None = None) -> Scene:
         solver=_read_solver(top.subtable("solver")),
         plant=plant,
         sensor=sensor,
+        reduction_file=_read_reduction(top.subtable("reduction"), path),
     )
 
 

@@ -130,7 +130,8 @@ def run_experiment(
     out : str or Path
         Run folder (created).
     model : ModelRobot, optional
-        The controller's model (default ``softservo.Robot(scene)``).
+        The controller's model (default ``softservo.model_of(scene)``: the reduced-order
+        robot when the scene has a ``[reduction]`` table).
     plant : RobotInterface, optional
         The robot to control; it must also have a ``truth()`` accessor. Default: the
         simulated robot of `softservo.plant` with the spec's sensor, loss and seed.
@@ -175,7 +176,7 @@ def _run_in_folder(
     with _preparation(progress, console) as say:
         if model is None:
             say("building the model")
-            model = softservo.Robot(scene_obj)
+            model = softservo.model_of(scene_obj)
         if trajectory is None:
             say("choosing the circle")
             trajectory = default_circle(

@@ -1,0 +1,164 @@
+// fem::ReducedModel and fem::ReducedState for Python (the reduced-order robot's core).
+#include <pybind11/stl.h>
+
+#include "convert.hpp"
+#include "fem/reduced.hpp"
+
+namespace bindings {
+namespace {
+
+// (name, pull point (3,), attachment rest points (k, 3), maps (k, 3, r), rest length, limit)
+using CableTuple = std::tuple<std::string, Array, Array, Array, double, double>;
+
+fem::MatX row_major(const Array& a, long rows, long cols, const std::string& what) {
+  const auto info = a.request();
+  if (info.ndim != 2 || info.shape[0] != rows || info.shape[1] != cols) {
+    throw fem::InputError(what + " must have shape (" + std::to_string(rows) + ", " +
+                          std::to_string(cols) + ")");
+  }
+  return Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+      a.data(), rows, cols);
+}
+
+std::shared_ptr<fem::ReducedModel> make_model(const Array& element_maps, const Array& weights,
+                                              const IntArray& element_ids, double mu,
+                                              double lambda, const Array& gravity,
+                                              const std::vector<CableTuple>& cables,
+                                              const Array& effector_rest,
+                                              const Array& effector_map) {
+  fem::ReducedModel s;
+  const auto maps = element_maps.request();
+  if (maps.ndim != 3 || maps.shape[1] != 9) {
+    throw fem::InputError("element maps must have shape (n_elements, 9, modes)");
+  }
+  s.n_elements = static_cast<int>(maps.shape[0]);
+  s.modes = static_cast<int>(maps.shape[2]);
+  const long r = s.modes;
+  // (n, 9, r) row-major -> A_e as a column-major 9 x r block per element.
+  s.element_maps.resize(9, r * s.n_elements);
+  const double* src = element_maps.data();
+  for (long e = 0; e < s.n_elements; ++e) {
+    for (long i = 0; i < 9; ++i) {
+      for (long j = 0; j < r; ++j) s.element_maps(i, e * r + j) = src[(e * 9 + i) * r + j];
+    }
+  }
+  s.element_weights = to_vector(weights, s.n_elements, "element weights");
+  const auto ids = element_ids.request();
+  if (ids.ndim != 1 || ids.shape[0] != s.n_elements) {
+    throw fem::InputError("element ids must be a vector with one entry per element");
+  }
+  s.element_ids = Eigen::Map<const Eigen::VectorXi>(element_ids.data(), s.n_elements);
+  s.mu = mu;
+  s.lambda = lambda;
+  s.gravity = to_vector(gravity, r, "reduced gravity");
+  for (const auto& [name, pull, attach, attach_maps, rest_length, max_disp] : cables) {
+    fem::ReducedCable c;
+    c.name = name;
+    c.pull_point = to_vector(pull, 3, "cable '" + name + "' pull point");
+    c.attach_rest = to_points(attach, -1, "cable '" + name + "' attachments").transpose();
+    const long k = c.attach_rest.cols();
+    const auto info = attach_maps.request();
+    if (info.ndim != 3 || info.shape[0] != k || info.shape[1] != 3 || info.shape[2] != r) {
+      throw fem::InputError("cable '" + name + "' maps must have shape (k, 3, modes)");
+    }
+    for (long j = 0; j < k; ++j) {
+      c.attach_map.push_back(Eigen::Map<const Eigen::Matrix<double, 3, Eigen::Dynamic,
+                                                            Eigen::RowMajor>>(
+          attach_maps.data() + j * 3 * r, 3, r));
+    }
+    c.rest_length = rest_length;
+    c.max_displacement = max_disp;
+    s.cables.push_back(std::move(c));
+  }
+  s.effector_rest = to_points(effector_rest, -1, "effector rest points").transpose();
+  s.effector_map = row_major(effector_map, 3 * s.effector_rest.cols(), r, "effector map");
+  return std::make_shared<fem::ReducedModel>(fem::build_reduced_model(std::move(s)));
+}
+
+py::dict stats_dict(const fem::ReducedStats& s) {
+  py::dict d;
+  d["iterations"] = s.iterations;
+  d["bisections"] = s.bisections;
+  d["residual"] = s.residual;
+  d["constraint"] = s.constraint;
+  d["tangent_consistent"] = s.tangent_consistent;
+  return d;
+}
+
+}  // namespace
+
+void define_reduced(py::module_& m) {
+  using Release = py::call_guard<py::gil_scoped_release>;
+  py::class_<fem::ReducedModel, std::shared_ptr<fem::ReducedModel>>(m, "ReducedModel", R"doc(
+Immutable reduced-order model: per sampled element the map A_e (vec F = vec I + A_e q) and
+its ECSW weight times volume, the reduced gravity load, cables and effectors as embedded
+points p = p_rest + B q. Built by softservo.reduction from a basis file.)doc")
+      .def(py::init(&make_model), py::arg("element_maps"), py::arg("weights"),
+           py::arg("element_ids"), py::arg("mu"), py::arg("lame_lambda"), py::arg("gravity"),
+           py::arg("cables"), py::arg("effector_rest"), py::arg("effector_map"))
+      .def_readonly("modes", &fem::ReducedModel::modes)
+      .def_readonly("n_elements", &fem::ReducedModel::n_elements)
+      .def_property_readonly("n_actuators", &fem::ReducedModel::n_actuators)
+      .def_property_readonly("n_effector_dofs", &fem::ReducedModel::n_effector_dofs);
+
+  py::class_<fem::ReducedState>(m, "ReducedState", R"doc(
+State of one reduced-order robot on a shared ReducedModel: reduced coordinates, commands,
+tensions, and Waa, Wea, J at the last equilibrium.)doc")
+      .def(py::init([](std::shared_ptr<fem::ReducedModel> model) {
+             return std::make_unique<fem::ReducedState>(std::move(model));
+           }),
+           py::arg("model"))
+      .def_property(
+          "rtol", [](const fem::ReducedState& st) { return st.settings.rtol; },
+          [](fem::ReducedState& st, double v) {
+            if (!(v > 0)) throw fem::InputError("rtol must be > 0");
+            st.settings.rtol = v;
+          })
+      .def_property(
+          "max_iterations", [](const fem::ReducedState& st) { return st.settings.max_iterations; },
+          [](fem::ReducedState& st, int v) {
+            if (v < 1) throw fem::InputError("max_iterations must be >= 1");
+            st.settings.max_iterations = v;
+          })
+      .def(
+          "reset",
+          [](fem::ReducedState& st) { fem::reduced_reset(*st.model, st); }, Release(),
+          "Rest shape, zero commands and tensions (no solve).")
+      .def(
+          "set_cable_displacement",
+          [](fem::ReducedState& st, const Array& delta) {
+            const fem::VecX d = to_vector(delta, st.model->n_actuators(), "cable displacements");
+            py::gil_scoped_release release;
+            fem::reduced_set_cable_displacement(*st.model, st, d);
+          },
+          py::arg("delta"), "Absolute cable shortenings (m); solves equilibrium.")
+      .def(
+          "set_cable_force",
+          [](fem::ReducedState& st, const Array& force) {
+            const fem::VecX f = to_vector(force, st.model->n_actuators(), "cable forces");
+            py::gil_scoped_release release;
+            fem::reduced_set_cable_force(*st.model, st, f);
+          },
+          py::arg("force"), "Cable tensions (N, >= 0); solves equilibrium.")
+      .def_property_readonly("q", [](const fem::ReducedState& st) { return vector_array(st.q); })
+      .def_property_readonly("effector_position",
+                             [](const fem::ReducedState& st) { return vector_array(st.effector); })
+      .def_property_readonly("cable_displacement",
+                             [](const fem::ReducedState& st) { return vector_array(st.delta); })
+      .def_property_readonly("cable_tension",
+                             [](const fem::ReducedState& st) { return vector_array(st.lambda); })
+      .def_property_readonly(
+          "compliance",
+          [](const fem::ReducedState& st) {
+            return py::make_tuple(matrix_array(st.Waa), matrix_array(st.Wea));
+          },
+          "(Waa, Wea) at the last equilibrium (m/N).")
+      .def_property_readonly("jacobian",
+                             [](const fem::ReducedState& st) { return matrix_array(st.J); })
+      .def_property_readonly("internal_forces",
+                             [](const fem::ReducedState& st) { return vector_array(st.f_int); })
+      .def_property_readonly("stats",
+                             [](const fem::ReducedState& st) { return stats_dict(st.stats); });
+}
+
+}  // namespace bindings

@@ -1,0 +1,103 @@
+"""``softservo reduce``: build the reduced-order model of a scene (docs/reduction.md).
+
+Samples the workspace with the full model (progress bar), takes the POD basis and the ECSW
+element set, writes one ``.npz`` file and prints what it cost and what to add to the scene.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+import softservo
+from softservo.cli.common import CliError, positive_float, positive_int, print_json
+from softservo.reduction.build import (
+    DEFAULT_ECSW_TOL,
+    DEFAULT_MODES,
+    DEFAULT_SAMPLES,
+    ReduceOptions,
+    reduce_scene,
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Declare the options of ``softservo reduce``."""
+    parser.add_argument("scene", help="built-in name or .toml file")
+    parser.add_argument("--out", required=True, metavar="NAME.npz", help="file to write")
+    parser.add_argument(
+        "--samples",
+        type=positive_int,
+        default=DEFAULT_SAMPLES,
+        help=f"workspace commands solved with the full model (default {DEFAULT_SAMPLES})",
+    )
+    parser.add_argument(
+        "--modes",
+        type=positive_int,
+        default=DEFAULT_MODES,
+        help=f"reduced coordinates (default {DEFAULT_MODES})",
+    )
+    parser.add_argument(
+        "--ecsw-tol",
+        type=positive_float,
+        default=DEFAULT_ECSW_TOL,
+        help=f"relative error of the sampled element forces on the training states (default {DEFAULT_ECSW_TOL:g})",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the sampled commands")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run ``softservo reduce``."""
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        raise CliError(f"--out must name a .npz file, got {args.out!r}")
+    if args.samples < 2:
+        raise CliError(f"--samples must be >= 2, got {args.samples}")
+    if not out.parent.exists():
+        raise CliError(f"--out: folder {out.parent} does not exist")
+    scene = softservo.find_scene(args.scene)
+    options = ReduceOptions(samples=args.samples, modes=args.modes, ecsw_tol=args.ecsw_tol, seed=args.seed)
+    console = Console(stderr=True)
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TimeElapsedColumn(),
+        console=console,
+        disable=args.quiet,
+    ) as progress:
+        tasks: dict[str, int] = {}
+
+        def report(stage: str, done: int, total: int) -> None:
+            if stage not in tasks:
+                tasks[stage] = progress.add_task(stage, total=total)
+            progress.update(tasks[stage], completed=done)
+
+        basis = reduce_scene(scene, options, report)
+    path = basis.save(out)
+    info = dict(basis.info, file=str(path), scene=scene.name, n_elements=basis.n_elements_full)
+    if args.json:
+        print_json(info)
+        return 0
+    table = Table(title=f"Reduced model of {scene.name} -> {path}")
+    table.add_column("item")
+    table.add_column("value", justify="right")
+    rows = [
+        ("samples solved (failed)", f"{info['samples']} ({info['samples_failed']})"),
+        ("modes", str(info["modes"])),
+        ("POD energy kept", f"{info['pod_energy_kept']:.8f}"),
+        ("ECSW elements / mesh", f"{info['ecsw_elements']} / {basis.n_elements_full}"),
+        ("ECSW training error (bound)", f"{info['ecsw_error']:.2e} ({info['ecsw_tol']:g})"),
+        ("sampling s", f"{info['sample_seconds']:.1f}"),
+        ("total s", f"{info['reduce_seconds']:.1f}"),
+    ]
+    for row in rows:
+        table.add_row(*row)
+    Console().print(table)
+    Console().print(f'Add to the scene file:  [reduction] file = "{path}"')
+    return 0

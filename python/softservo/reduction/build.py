@@ -1,0 +1,208 @@
+"""``softservo reduce``: sample a scene offline, build the POD basis and the ECSW element set.
+
+The result is a `ReducedBasis` saved as one ``.npz`` file (`basis_file`): everything the
+online model needs (maps of the sampled elements, cables, effectors, reduced gravity), the
+fingerprint of the model it was built for, and what building it cost.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from softservo.reduction.basis_file import ReducedBasis
+from softservo.reduction.blas_threads import single_blas_thread
+from softservo.reduction.ecsw import sparse_nnls
+from softservo.reduction.fingerprint import scene_fingerprint
+from softservo.reduction.kinematics import (
+    corotational_forces,
+    element_chunks,
+    element_maps,
+    embedded_map,
+    node_basis,
+)
+from softservo.reduction.sampling import Snapshots, sample_workspace, workspace_commands
+from softservo.robot import Robot
+from softservo.scene import Scene
+from softservo.toml_check import SceneError
+
+#: Defaults of ``softservo reduce`` (docs/reduction.md explains the choice).
+DEFAULT_SAMPLES = 40
+DEFAULT_MODES = 24
+DEFAULT_ECSW_TOL = 2e-3
+
+Progress = Callable[[str, int, int], None]
+
+
+@dataclass(frozen=True)
+class ReduceOptions:
+    """Settings of the offline reduction."""
+
+    samples: int = DEFAULT_SAMPLES
+    modes: int = DEFAULT_MODES
+    ecsw_tol: float = DEFAULT_ECSW_TOL
+    seed: int = 0
+
+
+def pod_basis(snap: Snapshots, modes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Orthonormal basis (n_free, modes) of the displacements and the static responses.
+
+    The two sets are scaled to the same total energy (unit Frobenius norm) before the SVD, so
+    that the local responses under the cable attachments count as much as the global shapes.
+
+    Returns
+    -------
+    basis : numpy.ndarray
+        (n_free, modes), orthonormal columns.
+    energy : numpy.ndarray
+        Squared singular values, normalised to sum to 1.
+    """
+    u = snap.displacements.T
+    y = snap.responses.reshape(-1, snap.responses.shape[-1]).T
+    data = np.hstack([u / np.linalg.norm(u), y / np.linalg.norm(y)])
+    left, sv, _ = np.linalg.svd(data, full_matrices=False)
+    if modes > left.shape[1]:
+        raise ValueError(
+            f"--modes {modes} is more than the {left.shape[1]} snapshots hold; sample more"
+        )
+    energy = sv**2 / np.sum(sv**2)
+    return np.ascontiguousarray(left[:, :modes]), energy
+
+
+def ecsw_training(
+    model, vnodes: np.ndarray, q_train: np.ndarray, progress: Progress | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Gᵀ (n_elements, S r), each snapshot block scaled to a unit total, and b = G 1."""
+    n_el = int(model.n_elements)
+    s, r = q_train.shape
+    volumes = np.asarray(model.volumes)
+    gt = np.empty((n_el, s * r), dtype=np.float32)
+    b = np.zeros(s * r)
+    done = 0
+    for chunk in element_chunks(n_el):
+        maps = element_maps(model, vnodes, chunk)
+        for k, q in enumerate(q_train):
+            g = corotational_forces(maps, q, volumes[chunk], model.mu, model.lame_lambda)
+            gt[chunk, k * r : (k + 1) * r] = g
+            b[k * r : (k + 1) * r] += g.sum(axis=0)
+        done += len(chunk)
+        if progress is not None:
+            progress("element forces", done, n_el)
+    scale = np.repeat([1.0 / max(np.linalg.norm(b[k * r : (k + 1) * r]), 1e-300) for k in range(s)], r)
+    gt *= scale.astype(np.float32)
+    return gt, b * scale
+
+
+def reduce_scene(
+    scene: Scene, options: ReduceOptions = ReduceOptions(), progress: Progress | None = None
+) -> ReducedBasis:
+    """Build the reduced-order model of a scene (see the module docstring).
+
+    Parameters
+    ----------
+    scene : Scene
+        A scene with the corotational law and a finite ``max_displacement`` on every cable.
+    options : ReduceOptions
+        Samples, modes, ECSW tolerance, seed.
+    progress : callable, optional
+        ``progress(stage, done, total)`` as the work goes.
+
+    Raises
+    ------
+    SceneError
+        If the scene cannot be reduced (another law, an unbounded cable).
+    """
+    with single_blas_thread():
+        return _reduce(scene, options, progress)
+
+
+def _reduce(scene: Scene, options: ReduceOptions, progress: Progress | None) -> ReducedBasis:
+    if scene.law != "corotational":
+        raise SceneError(f"{scene.path}: reduction supports the corotational law, not {scene.law!r}")
+    if options.modes < 1:
+        raise ValueError(f"--modes must be >= 1, got {options.modes}")
+    t0 = time.perf_counter()
+    robot = Robot(scene)
+    commands = workspace_commands(
+        robot.max_displacement, options.samples, options.seed, robot.cable_names
+    )
+    snap = sample_workspace(
+        robot, commands, (lambda i, n: progress("sampling", i, n)) if progress else None
+    )
+    return build_from_snapshots(scene, robot, snap, options, progress, t0)
+
+
+def build_from_snapshots(
+    scene: Scene,
+    robot: Robot,
+    snap: Snapshots,
+    options: ReduceOptions,
+    progress: Progress | None = None,
+    started: float | None = None,
+) -> ReducedBasis:
+    """The POD basis and ECSW elements of sampled snapshots (the second half of `reduce_scene`)."""
+    t0 = time.perf_counter() if started is None else started
+    t_sample = time.perf_counter() - t0
+    model = robot.model
+    mesh = scene.load_mesh()
+    basis, energy = pod_basis(snap, options.modes)
+    vnodes = node_basis(model, basis)
+    q_train = snap.displacements @ basis
+    gt, b = ecsw_training(model, vnodes, q_train, progress)
+    if progress is not None:
+        progress("ECSW", 0, 1)
+    ecsw = sparse_nnls(gt, b, options.ecsw_tol)
+    del gt
+    elements = ecsw.elements
+    maps = element_maps(model, vnodes, elements)
+    volumes = np.asarray(model.volumes)[elements]
+    rest = np.asarray(model.rest_positions)
+    gravity = np.asarray(model.nodal_mass)[:, None] * np.asarray(scene.gravity)[None, :]
+    cables = []
+    for c, spec in enumerate(scene.cables):
+        points = [embedded_map(model, vnodes, emb) for emb in model.cable_embedding(c)]
+        cables.append(
+            {
+                "name": spec.name,
+                "pull_point": np.asarray(spec.pull_point, dtype=np.float64),
+                "attach_rest": np.array([p for p, _ in points]),
+                "attach_maps": np.array([m for _, m in points]),
+                "rest_length": float(model.cable_rest_lengths[c]),
+                "max_displacement": float(model.cable_max_displacements[c]),
+            }
+        )
+    effectors = [embedded_map(model, vnodes, model.effector_embedding(k)) for k in range(len(scene.effectors))]
+    return ReducedBasis(
+        fingerprint=scene_fingerprint(scene, mesh),
+        scene_name=scene.name,
+        basis=basis,
+        dof_index=np.asarray(model.dof_index),
+        rest_positions=rest,
+        n_elements_full=int(model.n_elements),
+        elements=elements,
+        element_weights=ecsw.weights * volumes,
+        element_maps=maps,
+        mu=float(model.mu),
+        lame_lambda=float(model.lame_lambda),
+        gravity=np.einsum("nir,ni->r", vnodes, gravity),
+        cables=cables,
+        effector_names=[e.name for e in scene.effectors],
+        effector_rest=np.array([p for p, _ in effectors]).reshape(-1, 3),
+        effector_map=np.vstack([m for _, m in effectors]) if effectors else np.zeros((0, basis.shape[1])),
+        info={
+            "samples": int(len(snap.commands)),
+            "samples_failed": int(snap.failed),
+            "modes": int(basis.shape[1]),
+            "pod_energy_kept": float(energy[: basis.shape[1]].sum()),
+            "ecsw_tol": float(options.ecsw_tol),
+            "ecsw_error": float(ecsw.error),
+            "ecsw_elements": int(len(elements)),
+            "seed": int(options.seed),
+            "sample_seconds": float(t_sample),
+            "reduce_seconds": float(time.perf_counter() - t0),
+        },
+        train_commands=snap.commands,
+    )
