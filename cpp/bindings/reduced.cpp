@@ -21,8 +21,8 @@ fem::MatX row_major(const Array& a, long rows, long cols, const std::string& wha
 }
 
 std::shared_ptr<fem::ReducedModel> make_model(const Array& element_maps, const Array& weights,
-                                              const IntArray& element_ids, double mu,
-                                              double lambda, const Array& gravity,
+                                              const IntArray& element_ids, double mu, double lambda,
+                                              const Array& gravity,
                                               const std::vector<CableTuple>& cables,
                                               const Array& effector_rest,
                                               const Array& effector_map) {
@@ -62,9 +62,9 @@ std::shared_ptr<fem::ReducedModel> make_model(const Array& element_maps, const A
       throw fem::InputError("cable '" + name + "' maps must have shape (k, 3, modes)");
     }
     for (long j = 0; j < k; ++j) {
-      c.attach_map.push_back(Eigen::Map<const Eigen::Matrix<double, 3, Eigen::Dynamic,
-                                                            Eigen::RowMajor>>(
-          attach_maps.data() + j * 3 * r, 3, r));
+      c.attach_map.push_back(
+          Eigen::Map<const Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::RowMajor>>(
+              attach_maps.data() + j * 3 * r, 3, r));
     }
     c.rest_length = rest_length;
     c.max_displacement = max_disp;
@@ -121,8 +121,7 @@ tensions, and Waa, Wea, J at the last equilibrium.)doc")
             st.settings.max_iterations = v;
           })
       .def(
-          "reset",
-          [](fem::ReducedState& st) { fem::reduced_reset(*st.model, st); }, Release(),
+          "reset", [](fem::ReducedState& st) { fem::reduced_reset(*st.model, st); }, Release(),
           "Rest shape, zero commands and tensions (no solve).")
       .def(
           "set_cable_displacement",

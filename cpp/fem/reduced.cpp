@@ -34,15 +34,18 @@ int evaluate_elements(const ReducedModel& m, ReducedState& st, const VecX& q, bo
   Mat3 twist[3];
   for (int k = 0; k < 3; ++k) twist[k] = cross_matrix(Vec3::Unit(k));
   for (int e = 0; e < m.n_elements; ++e) {
-    const auto A = m.element_maps.middleCols(static_cast<Eigen::Index>(e) * r, r);
+    // A_e column by column as fixed-size 9-vectors (vectorised, no dynamic GEMV calls).
+    const double* A = m.element_maps.data() + static_cast<Eigen::Index>(e) * r * 9;
+    auto col = [A](int j) { return Eigen::Map<const Vec9>(A + 9 * j); };
     Vec9 f = vec_identity;
-    f.noalias() += A * q;
+    for (int j = 0; j < r; ++j) f.noalias() += q[j] * col(j);
     const Eigen::Map<const Mat3> F(f.data());
     Mat3 R;
     if (!polar_rotation(F, st.rotation[e], R)) return e;
     const Mat3 P = corotational_stress(F, R, m.mu, m.lambda);
     const double wv = m.element_weights[e];
-    st.f_int.noalias() += A.transpose() * (wv * Eigen::Map<const Vec9>(P.data()));
+    const Vec9 wP = wv * Eigen::Map<const Vec9>(P.data());
+    for (int j = 0; j < r; ++j) st.f_int[j] += col(j).dot(wP);
     if (!tangent) continue;
     bool projected = false;
     const Mat3 D = corotational_twist(F, R, m.mu, m.lambda, kind, projected);
@@ -55,9 +58,11 @@ int evaluate_elements(const ReducedModel& m, ReducedState& st, const VecX& q, bo
     Eigen::Matrix4d c = Eigen::Matrix4d::Zero();
     c(0, 0) = m.lambda * wv;
     c.block<3, 3>(1, 1) = wv * D;
-    auto Ze = st.Z.middleRows<4>(4 * e);
-    Ze.noalias() = gt * A;
-    st.Zc.middleRows<4>(4 * e).noalias() = c * Ze;
+    for (int j = 0; j < r; ++j) {
+      const Vec4 z = gt * col(j);
+      st.Z.block<4, 1>(4 * e, j) = z;
+      st.Zc.block<4, 1>(4 * e, j).noalias() = c * z;
+    }
   }
   if (tangent) {
     st.K = m.K_const;
@@ -106,7 +111,8 @@ void evaluate_points(const ReducedModel& m, ReducedState& st, const VecX& q) {
     st.delta[c] = cable.rest_length - length;
   }
   for (int k = 0; k < m.effector_rest.cols(); ++k) {
-    st.effector.segment<3>(3 * k) = m.effector_rest.col(k) + m.effector_map.middleRows(3 * k, 3) * q;
+    st.effector.segment<3>(3 * k) =
+        m.effector_rest.col(k) + m.effector_map.middleRows(3 * k, 3) * q;
   }
 }
 
@@ -204,6 +210,9 @@ void update_compliance(const ReducedModel& m, ReducedState& st) {
 void newton(const ReducedModel& m, ReducedState& st) {
   const TangentKind kind = st.settings.tangent;
   VecX residual;
+  for (int c = 0; c < m.n_actuators(); ++c) {
+    if (st.force_mode[c]) st.lambda[c] = st.lambda_cmd[c];
+  }
   if (!st.evaluated) {
     const int bad = evaluate_elements(m, st, st.q, true, kind);
     if (bad >= 0) {
@@ -264,8 +273,9 @@ struct Snapshot {
 };
 
 Snapshot save(const ReducedState& st) {
-  return {st.q,  st.delta,    st.lambda, st.delta_cmd, st.lambda_cmd, st.effector, st.rotation,
-          st.force_mode, st.Ha, st.K, st.Waa, st.Wea, st.J, st.cable_hessian};
+  return {st.q,        st.delta,    st.lambda,     st.delta_cmd,    st.lambda_cmd,
+          st.effector, st.rotation, st.force_mode, st.Ha,           st.K,
+          st.Waa,      st.Wea,      st.J,          st.cable_hessian};
 }
 
 void restore(ReducedState& st, const Snapshot& s) {
@@ -382,7 +392,8 @@ void command(const ReducedModel& m, ReducedState& st, const VecX& value, bool fo
 ReducedModel build_reduced_model(ReducedModel s) {
   const int r = s.modes;
   if (r < 1) throw InputError("reduced model: needs at least one mode");
-  if (s.element_maps.rows() != 9 || s.element_maps.cols() != static_cast<Eigen::Index>(r) * s.n_elements) {
+  if (s.element_maps.rows() != 9 ||
+      s.element_maps.cols() != static_cast<Eigen::Index>(r) * s.n_elements) {
     throw InputError("reduced model: element maps must be (n_elements, 9, modes)");
   }
   if (s.element_weights.size() != s.n_elements) {
@@ -391,7 +402,8 @@ ReducedModel build_reduced_model(ReducedModel s) {
   if (s.element_ids.size() != s.n_elements) {
     throw InputError("reduced model: one mesh index per sampled element");
   }
-  if (s.gravity.size() != r) throw InputError("reduced model: gravity must have one entry per mode");
+  if (s.gravity.size() != r)
+    throw InputError("reduced model: gravity must have one entry per mode");
   if (s.effector_map.cols() != r || s.effector_map.rows() != 3 * s.effector_rest.cols()) {
     throw InputError("reduced model: effector map must be (3 n_effectors, modes)");
   }
@@ -401,7 +413,8 @@ ReducedModel build_reduced_model(ReducedModel s) {
   check_finite(s.gravity, "the gravity load");
   check_finite(s.effector_map, "effector maps");
   for (const ReducedCable& c : s.cables) {
-    if (c.attach_map.empty() || static_cast<Eigen::Index>(c.attach_map.size()) != c.attach_rest.cols()) {
+    if (c.attach_map.empty() ||
+        static_cast<Eigen::Index>(c.attach_map.size()) != c.attach_rest.cols()) {
       throw InputError("reduced model: cable '" + c.name + "' needs one map per attachment");
     }
     for (const MatX& b : c.attach_map) {

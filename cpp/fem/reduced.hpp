@@ -29,16 +29,16 @@ struct ReducedCable {
 
 struct ReducedModel {
   int modes = 0;
-  int n_elements = 0;  // sampled elements
+  int n_elements = 0;           // sampled elements
   Eigen::VectorXi element_ids;  // their indices in the mesh (for error messages)
   double mu = 0.0, lambda = 0.0;
-  MatX element_maps;      // 9 x (modes * n_elements): A_e in columns [e r, (e + 1) r)
-  VecX element_weights;   // w_e V_e (m^3)
-  VecX gravity;           // V^T f_gravity (reduced, N m)
-  MatX K_const;           // sum_e w_e V_e 2 mu A_e^T A_e: the constant part of the tangent
+  MatX element_maps;     // 9 x (modes * n_elements): A_e in columns [e r, (e + 1) r)
+  VecX element_weights;  // w_e V_e (m^3)
+  VecX gravity;          // V^T f_gravity (reduced, N m)
+  MatX K_const;          // sum_e w_e V_e 2 mu A_e^T A_e: the constant part of the tangent
   std::vector<ReducedCable> cables;
-  Points effector_rest;   // 3 x n_effectors
-  MatX effector_map;      // (3 n_effectors) x modes
+  Points effector_rest;  // 3 x n_effectors
+  MatX effector_map;     // (3 n_effectors) x modes
 
   int n_actuators() const { return static_cast<int>(cables.size()); }
   int n_effector_dofs() const { return static_cast<int>(effector_map.rows()); }
@@ -69,18 +69,18 @@ struct ReducedState {
   ReducedSettings settings;
   ReducedStats stats;
 
-  VecX q;                                  // reduced coordinates (m)
+  VecX q;                                    // reduced coordinates (m)
   std::vector<Eigen::Quaterniond> rotation;  // warm starts of the sampled elements' polar R
-  std::vector<char> force_mode;            // per cable: tension commanded instead of shortening
-  VecX delta_cmd, lambda_cmd;              // commands (m, N)
-  VecX delta, lambda;                      // current shortening and tension
-  VecX effector;                           // (3 n_effectors)
-  MatX Ha;                                 // d delta / dq (n_a x r)
-  std::vector<MatX> cable_hessian;         // d^2 L / dq^2 per cable (r x r)
-  VecX f_int;                              // reduced internal force
-  MatX K;  // elastic tangent at q without the cables (lower triangle)
-  bool evaluated = false;                  // f_int, K, Ha, cable_hessian are those of q
-  MatX Waa, Wea, J;                        // at the last equilibrium
+  std::vector<char> force_mode;              // per cable: tension commanded instead of shortening
+  VecX delta_cmd, lambda_cmd;                // commands (m, N)
+  VecX delta, lambda;                        // current shortening and tension
+  VecX effector;                             // (3 n_effectors)
+  MatX Ha;                                   // d delta / dq (n_a x r)
+  std::vector<MatX> cable_hessian;           // d^2 L / dq^2 per cable (r x r)
+  VecX f_int;                                // reduced internal force
+  MatX K;                  // elastic tangent at q without the cables (lower triangle)
+  bool evaluated = false;  // f_int, K, Ha, cable_hessian are those of q
+  MatX Waa, Wea, J;        // at the last equilibrium
 
   // Scratch of the element loop: Z_e and c_e Z_e stacked (4 m x r).
   MatX Z, Zc;

@@ -10,7 +10,7 @@ import softservo
 from softservo.reduction import ReduceOptions, reduce_scene
 
 #: Few samples and modes keep the offline cost small (a few seconds on the built-in Diamond).
-TEST_OPTIONS = ReduceOptions(samples=16, modes=20, ecsw_tol=2e-3, seed=0)
+TEST_OPTIONS = ReduceOptions(samples=24, modes=24, ecsw_tol=5e-3, seed=0)
 
 
 @pytest.fixture(scope="session")

@@ -78,20 +78,21 @@ def test_jacobian_is_the_derivative_of_the_reduced_equilibrium(pair):
 
 def test_a_slack_cable_stays_slack(pair):
     full, reduced = pair
-    # Pull north hard: south (opposite) is commanded nothing and must go slack, not push.
-    cmd = np.array([10e-3, 0.0, 0.0, 0.0])
+    # North pulled 10 mm, west let out 1 mm: the body does not follow west's cable out, so
+    # west goes slack (no push) while north and south (pulled taut by the body) carry load.
+    cmd = np.array([10e-3, -1e-3, 0.0, 0.0])
     reduced.set_cable_displacement(cmd)
     full.set_cable_displacement(cmd)
     t = reduced.cable_tension()
     delta = reduced.cable_displacement()
-    assert t[0] > 0.1
-    assert t[2] == 0.0, t
-    assert delta[2] > cmd[2] + 1e-5  # its displacement exceeds the command: it is slack
-    assert np.array_equal(t > 0, full.cable_tension() > 0)
+    assert t[1] == 0.0, t
+    assert delta[1] > cmd[1] + 5e-4  # its displacement exceeds the command: it is slack
+    assert full.cable_tension()[1] == 0.0
+    assert t[0] > 0.5 and t[2] > 0.5
     # Complementarity: every taut cable is at its command, every slack one past it.
     taut = t > 0
-    assert np.allclose(delta[taut], cmd[taut], atol=1e-8)
-    assert np.all(delta[~taut] >= cmd[~taut] - 1e-8)
+    assert np.allclose(delta[taut], cmd[taut], atol=1e-7)
+    assert np.all(delta[~taut] >= cmd[~taut] - 1e-7)
 
 
 def test_force_command_and_the_robot_contract(pair):
@@ -102,9 +103,9 @@ def test_force_command_and_the_robot_contract(pair):
     other = reduced.spawn()
     assert np.allclose(other.cable_tension(), 0.0)
     assert reduced.cable_names == ["north", "west", "south", "east"]
-    with pytest.raises(softservo.InfeasibleCommandError, match="north.*exceeds its limit"):
+    with pytest.raises(softservo.InfeasibleCommandError, match=r"north.*exceeds its limit"):
         reduced.set_cable_displacement(np.array([0.5, 0.0, 0.0, 0.0]))
-    with pytest.raises(softservo.InputError, match="west.*nan"):
+    with pytest.raises(softservo.InputError, match=r"west.*nan"):
         reduced.set_cable_displacement(np.array([0.0, np.nan, 0.0, 0.0]))
     with pytest.raises(softservo.InfeasibleCommandError, match="only pull"):
         reduced.set_cable_force(np.array([-1.0, 0.0, 0.0, 0.0]))

@@ -70,11 +70,11 @@ def test_another_mesh_is_refused(tmp_path, diamond_basis_file):
 
 def test_missing_and_broken_files_are_named(tmp_path, diamond_basis_file):
     missing = scene_copy(tmp_path, None, lambda t: t + '\n[reduction]\nfile = "none.npz"\n')
-    with pytest.raises(SceneError, match="none.npz does not exist"):
+    with pytest.raises(SceneError, match=r"none\.npz does not exist"):
         softservo.load_scene(missing)
     (tmp_path / "bad.npz").write_bytes(b"not a zip")
     bad = scene_copy(tmp_path, None, lambda t: t + '\n[reduction]\nfile = "bad.npz"\n')
-    with pytest.raises(SceneError, match="bad.npz: not a reduced model file"):
+    with pytest.raises(SceneError, match=r"bad\.npz: not a reduced model file"):
         softservo.load_scene(bad)
     typo = scene_copy(tmp_path, None, lambda t: t + '\n[reduction]\nfiles = "x.npz"\n')
     with pytest.raises(SceneError, match=r"robot.toml:\d+: unknown key"):

@@ -44,7 +44,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--ecsw-tol",
         type=positive_float,
         default=DEFAULT_ECSW_TOL,
-        help=f"relative error of the sampled element forces on the training states (default {DEFAULT_ECSW_TOL:g})",
+        help="relative error bound of the sampled element forces on the training states "
+        f"(default {DEFAULT_ECSW_TOL:g})",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the sampled commands")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -61,7 +62,9 @@ def main(args: argparse.Namespace) -> int:
     if not out.parent.exists():
         raise CliError(f"--out: folder {out.parent} does not exist")
     scene = softservo.find_scene(args.scene)
-    options = ReduceOptions(samples=args.samples, modes=args.modes, ecsw_tol=args.ecsw_tol, seed=args.seed)
+    options = ReduceOptions(
+        samples=args.samples, modes=args.modes, ecsw_tol=args.ecsw_tol, seed=args.seed
+    )
     console = Console(stderr=True)
     with Progress(
         TextColumn("{task.description}"),

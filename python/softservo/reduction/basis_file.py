@@ -108,7 +108,9 @@ def load_basis(path: str | Path) -> ReducedBasis:
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
     except FileNotFoundError:
-        raise SceneError(f"reduced model file {path} does not exist (build it with softservo reduce)") from None
+        raise SceneError(
+            f"reduced model file {path} does not exist (build it with softservo reduce)"
+        ) from None
     except (OSError, ValueError, zipfile.BadZipFile) as err:
         raise SceneError(f"{path}: not a reduced model file ({err})") from None
     if str(arrays.get("format", "")) != FORMAT:
@@ -154,7 +156,9 @@ def load_basis(path: str | Path) -> ReducedBasis:
         raise SceneError(f"{path}: incomplete reduced model file (missing {err})") from None
 
 
-def check_fingerprint(basis: ReducedBasis, expected: dict[str, str], path: Path, scene: str) -> None:
+def check_fingerprint(
+    basis: ReducedBasis, expected: dict[str, str], path: Path, scene: str
+) -> None:
     """Refuse a basis built for another model.
 
     Raises

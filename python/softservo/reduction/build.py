@@ -32,7 +32,7 @@ from softservo.toml_check import SceneError
 #: Defaults of ``softservo reduce`` (docs/reduction.md explains the choice).
 DEFAULT_SAMPLES = 40
 DEFAULT_MODES = 24
-DEFAULT_ECSW_TOL = 2e-3
+DEFAULT_ECSW_TOL = 5e-3
 
 Progress = Callable[[str, int, int], None]
 
@@ -91,7 +91,9 @@ def ecsw_training(
         done += len(chunk)
         if progress is not None:
             progress("element forces", done, n_el)
-    scale = np.repeat([1.0 / max(np.linalg.norm(b[k * r : (k + 1) * r]), 1e-300) for k in range(s)], r)
+    scale = np.repeat(
+        [1.0 / max(np.linalg.norm(b[k * r : (k + 1) * r]), 1e-300) for k in range(s)], r
+    )
     gt *= scale.astype(np.float32)
     return gt, b * scale
 
@@ -121,7 +123,9 @@ def reduce_scene(
 
 def _reduce(scene: Scene, options: ReduceOptions, progress: Progress | None) -> ReducedBasis:
     if scene.law != "corotational":
-        raise SceneError(f"{scene.path}: reduction supports the corotational law, not {scene.law!r}")
+        raise SceneError(
+            f"{scene.path}: reduction supports the corotational law, not {scene.law!r}"
+        )
     if options.modes < 1:
         raise ValueError(f"--modes must be >= 1, got {options.modes}")
     t0 = time.perf_counter()
@@ -174,7 +178,10 @@ def build_from_snapshots(
                 "max_displacement": float(model.cable_max_displacements[c]),
             }
         )
-    effectors = [embedded_map(model, vnodes, model.effector_embedding(k)) for k in range(len(scene.effectors))]
+    effectors = [
+        embedded_map(model, vnodes, model.effector_embedding(k))
+        for k in range(len(scene.effectors))
+    ]
     return ReducedBasis(
         fingerprint=scene_fingerprint(scene, mesh),
         scene_name=scene.name,
@@ -191,15 +198,17 @@ def build_from_snapshots(
         cables=cables,
         effector_names=[e.name for e in scene.effectors],
         effector_rest=np.array([p for p, _ in effectors]).reshape(-1, 3),
-        effector_map=np.vstack([m for _, m in effectors]) if effectors else np.zeros((0, basis.shape[1])),
+        effector_map=np.vstack([m for _, m in effectors])
+        if effectors
+        else np.zeros((0, basis.shape[1])),
         info={
-            "samples": int(len(snap.commands)),
+            "samples": len(snap.commands),
             "samples_failed": int(snap.failed),
             "modes": int(basis.shape[1]),
             "pod_energy_kept": float(energy[: basis.shape[1]].sum()),
             "ecsw_tol": float(options.ecsw_tol),
             "ecsw_error": float(ecsw.error),
-            "ecsw_elements": int(len(elements)),
+            "ecsw_elements": len(elements),
             "seed": int(options.seed),
             "sample_seconds": float(t_sample),
             "reduce_seconds": float(time.perf_counter() - t0),

@@ -92,7 +92,7 @@ def sparse_nnls(
             alpha = np.min(w[neg] / (w[neg] - z[neg]))
             w = w + alpha * (z - w)
             keep = w > 1e-12 * max(1.0, float(w.max()))
-            active = [a for a, k in zip(active, keep) if k]
+            active = [a for a, k in zip(active, keep, strict=True) if k]
             w, ga, rhs = w[keep], ga[keep], rhs[keep]
             gram = gram[np.ix_(keep, keep)]
             if not active:

@@ -51,7 +51,13 @@ def scene_fingerprint(scene: Scene, mesh: TetMesh) -> dict[str, str]:
         (c.name, np.asarray(c.pull_point), np.asarray(c.attach), float(c.max_displacement))
         for c in scene.cables
     ]
-    material = (scene.law, scene.young_modulus, scene.poisson_ratio, scene.total_mass, scene.density)
+    material = (
+        scene.law,
+        scene.young_modulus,
+        scene.poisson_ratio,
+        scene.total_mass,
+        scene.density,
+    )
     return {
         "mesh": _digest(points, np.asarray(mesh.tets, dtype=np.int64)),
         "material": _digest(*[float(v) if not isinstance(v, str) else v for v in material]),

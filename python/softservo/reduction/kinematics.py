@@ -59,7 +59,9 @@ def element_chunks(n_elements: int, size: int = 4096) -> Iterator[np.ndarray]:
         yield np.arange(start, min(start + size, n_elements))
 
 
-def embedded_map(model: _fem.Model, vnodes: np.ndarray, embedding: dict) -> tuple[np.ndarray, np.ndarray]:
+def embedded_map(
+    model: _fem.Model, vnodes: np.ndarray, embedding: dict
+) -> tuple[np.ndarray, np.ndarray]:
     """(rest position (3,), B (3, r)) of an embedded point: p = p_rest + B q."""
     nodes = np.asarray(embedding["nodes"])
     weights = np.asarray(embedding["weights"], dtype=np.float64)

@@ -188,5 +188,7 @@ def load_reduced(scene: Scene, path: str | Path | None = None) -> ReducedRobot:
     if file is None:
         raise SceneError(f"{scene.path}: no [reduction] file given")
     basis = load_basis(file)
-    check_fingerprint(basis, scene_fingerprint(scene, scene.load_mesh()), file, str(scene.path or scene.name))
+    check_fingerprint(
+        basis, scene_fingerprint(scene, scene.load_mesh()), file, str(scene.path or scene.name)
+    )
     return ReducedRobot(scene, basis)

@@ -32,7 +32,9 @@ class Snapshots:
     failed: int  # commands the full model could not solve (skipped)
 
 
-def workspace_commands(max_displacement: np.ndarray, n: int, seed: int, names: list[str]) -> np.ndarray:
+def workspace_commands(
+    max_displacement: np.ndarray, n: int, seed: int, names: list[str]
+) -> np.ndarray:
     """`n` commands in the box [0, max_displacement], the zero command first.
 
     Raises
@@ -41,7 +43,7 @@ def workspace_commands(max_displacement: np.ndarray, n: int, seed: int, names: l
         If a cable has no finite ``max_displacement`` (the workspace would be unbounded).
     """
     limits = np.asarray(max_displacement, dtype=np.float64)
-    for name, limit in zip(names, limits):
+    for name, limit in zip(names, limits, strict=True):
         if not np.isfinite(limit):
             raise SceneError(
                 f"cable '{name}' has no max_displacement: the workspace to sample is unbounded "
@@ -101,7 +103,11 @@ def sample_workspace(
         hat = np.asarray(ws.cable_projection)
         kept["cmd"].append(cmd.copy())
         kept["u"].append(free_vector(dof, robot.node_positions() - rest, n_free))
-        kept["y"].append(np.stack([ws.factor_solve(np.ascontiguousarray(hat[:, c])) for c in range(hat.shape[1])]))
+        kept["y"].append(
+            np.stack(
+                [ws.factor_solve(np.ascontiguousarray(hat[:, c])) for c in range(hat.shape[1])]
+            )
+        )
         kept["e"].append(robot.effector_position().copy())
         kept["t"].append(robot.cable_tension().copy())
         if progress is not None:
