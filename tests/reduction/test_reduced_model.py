@@ -100,8 +100,10 @@ def test_force_command_and_the_robot_contract(pair):
     reduced.set_cable_force(np.array([0.5, 0.0, 0.0, 0.0]))
     assert np.allclose(reduced.cable_tension(), [0.5, 0, 0, 0])
     assert reduced.node_positions().shape == (reduced.n_nodes, 3)
-    other = reduced.spawn()
-    assert np.allclose(other.cable_tension(), 0.0)
+    other = reduced.spawn()  # its own state: settled under gravity, cables at zero
+    assert np.allclose(other.cable_displacement(), 0.0, atol=1e-9)
+    assert np.all(other.cable_tension() > 0.5)
+    assert np.allclose(reduced.cable_tension(), [0.5, 0, 0, 0])
     assert reduced.cable_names == ["north", "west", "south", "east"]
     with pytest.raises(softservo.InfeasibleCommandError, match=r"north.*exceeds its limit"):
         reduced.set_cable_displacement(np.array([0.5, 0.0, 0.0, 0.0]))

@@ -47,7 +47,7 @@ def test_reduction_table_round_trip(tmp_path, diamond_basis_file):
     [
         ("young_modulus = 180e3", "young_modulus = 200e3", "material"),
         ("attach = [[0.0, 97.0, 45.0]]", "attach = [[0.0, 96.0, 45.0]]", "cables"),
-        ("box_max = [15.0, 15.0, 10.0]", "box_max = [15.0, 15.0, 12.0]", "fixed"),
+        ("box_max = [15.0, 15.0, 10.0]", "box_max = [20.0, 20.0, 10.0]", "fixed"),
         ("acceleration = [0.0, 0.0, -9.81]", "acceleration = [0.0, 0.0, -9.8]", "gravity"),
     ],
 )

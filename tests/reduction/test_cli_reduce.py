@@ -1,0 +1,45 @@
+"""``softservo reduce``: writes a loadable model, and names every bad option or scene."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import pytest
+
+import softservo
+from softservo import SceneError
+from softservo.cli import main
+from softservo.reduction import load_basis, reduce_scene
+
+
+def test_reduce_writes_a_model_and_reports_its_cost(tmp_path, capsys):
+    out = tmp_path / "small.npz"
+    args = ["reduce", "diamond", "--out", str(out), "--samples", "6", "--modes", "6", "--quiet"]
+    assert main([*args, "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["samples"] == 6 and info["modes"] == 6
+    assert info["ecsw_error"] <= info["ecsw_tol"]
+    assert 0 < info["ecsw_elements"] < info["n_elements"]
+    assert load_basis(out).modes == 6
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--out", "x.txt"], "--out must name a .npz file"),
+        (["--out", "/no/such/dir/x.npz"], "folder /no/such/dir does not exist"),
+        (["--out", "x.npz", "--samples", "1"], "--samples must be >= 2"),
+    ],
+)
+def test_bad_options_are_named(extra, message, capsys):
+    assert main(["reduce", "diamond", *extra]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_an_unbounded_cable_is_named():
+    scene = softservo.find_scene("diamond")
+    cables = list(scene.cables)
+    cables[1] = replace(cables[1], max_displacement=float("inf"))
+    with pytest.raises(SceneError, match="cable 'west' has no max_displacement"):
+        reduce_scene(replace(scene, cables=tuple(cables)))
