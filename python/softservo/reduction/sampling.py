@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import qmc
 
-from softservo import FemError
+from softservo._fem import FemError
 from softservo.robot import Robot
 from softservo.toml_check import SceneError
 
