@@ -9,15 +9,18 @@ and at the model's top rate (1 / the median model step measured in the 100 Hz ru
 rate it prints the model step (solve + Ĵ + compliance), the bus round trip (one sync write
 + one sync read of 4 servos), the marker age when the controller used it (median and 99th
 percentile) and the deadline misses per 1,000 steps (a step whose read + control + bus
-outlasted its period). Baseline in the same run: the same controller paced at the same rate
+outlasted its period). The circle keeps the paper's speed (191 steps per revolution at 15 Hz)
+and the gain its bandwidth (kp = 0.5 · 15 Hz / rate): at 100 Hz the servos' lag and the
+marker latency span more periods, and kp = 0.5 makes the loop diverge. Baseline in the same
+run: the same controller paced at the same rate
 on the in-process simulated robot, also on the model's mesh (``softservo run --realtime``:
 no bus, no stream; its compute excludes the plant step, which hardware does by itself).
 
-The emulated robot's plant runs on the model's mesh (``softservo emulate --fast-plant``):
-the default fine plant needs tens of ms per step, so at 100 Hz it, not the control loop,
-would set the marker age. Everything runs on this machine: the emulator's plant competes
-with the controller for the same cores, and other work on a shared machine shows as
-misses.
+The emulated robot's plant runs on the model's mesh (``softservo emulate``'s default; the
+scene's fine plant, ``--full-plant``, needs tens of ms per step, so at 100 Hz it, not the
+control loop, would set the marker age). Everything runs on this machine: the emulator's
+plant competes with the controller for the same cores, and other work on a shared machine
+shows as misses.
 """
 
 from __future__ import annotations
@@ -36,7 +39,8 @@ from rich.console import Console
 from rich.table import Table
 
 import softservo
-from softservo.experiments import ExperimentSpec, run_experiment
+from softservo.control import ControllerConfig
+from softservo.experiments import ExperimentSpec, TrajectorySpec, run_experiment
 from softservo.plant import make_simulated_robot
 
 SOFTSERVO = str(Path(sys.executable).parent / "softservo")
@@ -45,7 +49,7 @@ console = Console(width=120)
 
 def start_emulator(scene: str, folder: Path, rate: float) -> subprocess.Popen:
     argv = [SOFTSERVO, "emulate", scene, "--rate", f"{rate:g}", "--sensor", "ideal"]
-    argv += ["--fast-plant", "--publish", "tcp://127.0.0.1:*"]  # the port bound is in the file
+    argv += ["--publish", "tcp://127.0.0.1:*"]  # the port bound is in the robot file
     argv += ["--robot-file", str(folder / "emulated.toml")]
     process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     for line in process.stdout:
@@ -97,7 +101,11 @@ def run(argv: list[str]) -> dict:
 
 
 def measure(scene: str, work: Path, rate: float, steps: int) -> dict:
+    # the paper's circle speed (191 steps per revolution at 15 Hz) and loop bandwidth (kp 0.5
+    # per step at 15 Hz) at every rate: servo lag and latency are more periods at 100 Hz
+    period, kp = round(191 * rate / 15.0), 0.5 * 15.0 / rate
     common = ["--controller", "closed-loop", "--steps", str(steps), "--settle", "20"]
+    common += ["--period", str(period), "--kp", f"{kp:.4f}"]
     common += ["--json", "--quiet", "--no-plots"]
     emulator = start_emulator(scene, work, rate)
     try:
@@ -109,9 +117,16 @@ def measure(scene: str, work: Path, rate: float, steps: int) -> dict:
         stop(emulator)
     out = work / f"sim-{rate:g}"
     scene_obj = softservo.find_scene(scene)
-    coarse = {"plant": {"mesh": str(scene_obj.mesh_file)}}  # as --fast-plant
+    coarse = {"plant": {"mesh": str(scene_obj.mesh_file)}}  # as softservo emulate's
     plant = make_simulated_robot(scene_obj, "ideal", 1.0 / rate, 0, overrides=coarse)
-    spec = ExperimentSpec(controller="closed-loop", steps=steps, settle_steps=20, realtime_hz=rate)
+    spec = ExperimentSpec(
+        controller="closed-loop",
+        steps=steps,
+        config=ControllerConfig(kp=round(kp, 4)),
+        settle_steps=20,
+        realtime_hz=rate,
+        trajectory=TrajectorySpec(period_steps=period),
+    )
     sim = run_experiment(spec, scene_obj, out, plant=plant, progress=False, plots=False)
     return {"rate_hz": rate, "emulated": hardware, "baseline_in_process": figures(out, sim.summary)}
 

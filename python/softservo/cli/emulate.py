@@ -41,10 +41,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "plus noise (ideal)",
     )
     parser.add_argument(
-        "--fast-plant",
+        "--full-plant",
         action="store_true",
-        help="the simulated robot on the model's mesh (keeps up at 100 Hz; the default fine "
-        "mesh needs tens of ms per period)",
+        help="the simulated robot on the scene's [plant] mesh as written (the Diamond's fine "
+        "mesh: slower than real time on a small machine); default: on the model's mesh, "
+        "every other difference from the model kept",
     )
     parser.add_argument("--seed", type=int, default=0, help="noise seed (0)")
     parser.add_argument(
@@ -102,7 +103,8 @@ def main(args: argparse.Namespace) -> int:
         faults = [Fault.parse(text) for text in args.fault]
         loss = parse_loss(args.loss) if args.loss else ()
         scene = find_scene(args.scene)
-        overrides = {"plant": {"mesh": str(scene.mesh_file)}} if args.fast_plant else None
+        # the fine plant cannot keep up with a real-time loop on a small machine
+        overrides = None if args.full_plant else {"plant": {"mesh": str(scene.mesh_file)}}
         robot = make_simulated_robot(
             scene, args.sensor, 1.0 / args.rate, args.seed, list(loss), overrides
         )
