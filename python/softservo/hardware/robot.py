@@ -16,11 +16,7 @@ signals held, so a second Ctrl-C cannot cut it short. Events (open, shutdown) go
 from __future__ import annotations
 
 import json
-import signal
-import threading
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 
@@ -160,13 +156,9 @@ class HardwareRobot:
     def open(self) -> None:
         """Set up the servos and connect the markers (nothing moves yet).
 
-        Meanwhile SIGTERM, like Ctrl-C, raises KeyboardInterrupt, so that the caller can
-        switch torque off (`open_robot` does); during a run the runner handles signals.
+        An exception meanwhile (Ctrl-C; SIGTERM too under ``softservo run``, which turns it
+        into an interrupt) reaches `open_robot`, which switches torque off.
         """
-        with _terminate_as_interrupt():
-            self._open()
-
-    def _open(self) -> None:
         present = self.bus.open()
         zero = self.settings.zero
         self._zero = present.astype(np.float64) if zero == "present" else np.array(zero, float)
@@ -297,23 +289,6 @@ class HardwareRobot:
 
     def __exit__(self, *exc: object) -> None:
         self.shutdown("ended")
-
-
-@contextmanager
-def _terminate_as_interrupt() -> Iterator[None]:
-    """SIGTERM raises KeyboardInterrupt inside the block (main thread only)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def interrupt(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, interrupt)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def open_robot(path: str | Path, scene: Scene, controller: str) -> HardwareRobot:
