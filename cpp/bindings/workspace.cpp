@@ -158,11 +158,7 @@ tensions, the tangent K and its factor. Several workspaces may share one model.)
           },
           py::arg("force"), "Tensions (N, >= 0) of every cable; solves equilibrium.")
       .def(
-          "set_load_scale",
-          [](fem::Workspace& ws, double s) {
-            if (!std::isfinite(s)) throw fem::InputError("load scale must be finite");
-            ws.load_scale = s;
-          },
+          "set_load_scale", [](fem::Workspace& ws, double s) { fem::set_load_scale(ws, s); },
           "Gravity multiplier for the next solve (1 = full gravity).")
       .def_property(
           "external_forces",
@@ -285,9 +281,8 @@ tensions, the tangent K and its factor. Several workspaces may share one model.)
           "factor_solve",
           [](fem::Workspace& ws, const Array& b) {
             const fem::VecX v = to_vector(b, ws.model->n_free, "right-hand side");
-            if (!ws.factor->ok()) fem::refactorize(*ws.model, ws);
             fem::VecX x;
-            ws.factor->solve(v, x);
+            fem::factor_solve(*ws.model, ws, v, x);
             return vector_array(x);
           },
           py::arg("b"), "x = K^-1 b with the current factor (free DOFs).");

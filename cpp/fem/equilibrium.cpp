@@ -99,6 +99,19 @@ Points external_forces(const Model& m, const Workspace& ws) {
   return f;
 }
 
+void set_load_scale(Workspace& ws, double scale) {
+  if (!std::isfinite(scale)) throw InputError(concat("load scale must be finite, got ", scale));
+  ws.load_scale = scale;
+}
+
+void factor_solve(const Model& m, Workspace& ws, const VecX& b, VecX& x) {
+  if (b.size() != m.n_free) {
+    throw InputError(concat("right-hand side must have ", m.n_free, " entries, got ", b.size()));
+  }
+  if (!ws.factor->ok()) refactorize(m, ws);
+  ws.factor->solve(b, x);
+}
+
 void assemble_tangent(const Model& m, Workspace& ws, TangentKind kind) {
   assemble_elements(m, ws.x, ws.rotation, kind, ws.K_values);
   add_cable_stiffness(m, ws.x, ws.lambda, ws.K_values);

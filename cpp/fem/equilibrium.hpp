@@ -36,6 +36,12 @@ void set_positions(const Model& model, Workspace& ws, const Points& x);
 void set_external_forces(const Model& model, Workspace& ws, const Points& f);
 Points external_forces(const Model& model, const Workspace& ws);
 
+// Gravity multiplier for the next solve (1 = full gravity); InputError unless finite.
+void set_load_scale(Workspace& ws, double scale);
+
+// x = K^-1 b (free DOFs) with the current factor, factorising first if there is none.
+void factor_solve(const Model& model, Workspace& ws, const VecX& b, VecX& x);
+
 // Assembles the tangent of `kind` at the current state into ws.K_values (no factorisation;
 // the factor no longer matches K).
 void assemble_tangent(const Model& model, Workspace& ws, TangentKind kind);

@@ -160,3 +160,7 @@ def test_external_forces_and_positions_go_through_the_core(box_model):
         ws.positions = np.full_like(points, np.nan)
     with pytest.raises(_fem.InputError, match="positions must have shape"):
         ws.positions = points[:-1]
+    with pytest.raises(_fem.InputError, match="load scale must be finite"):
+        ws.set_load_scale(float("nan"))
+    with pytest.raises(_fem.InputError, match="right-hand side must be a vector of length"):
+        ws.factor_solve(np.zeros(3))
