@@ -8,6 +8,7 @@ the summary (``summary.json``, a table, or ``--json``) and the figures (PNG) in 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -32,8 +33,9 @@ from softservo.experiments import (
     parse_loss,
     run_experiment,
 )
-from softservo.experiments.plant_factory import PlantUnavailableError, sensor_overrides
+from softservo.experiments.plant_factory import PlantUnavailableError, plant_overrides
 from softservo.experiments.run_folder import RunFolderError
+from softservo.experiments.runner import ExperimentResult
 from softservo.experiments.spec import ALLOCATIONS, SENSORS, format_loss
 from softservo.experiments.stop_signals import StopSignals
 
@@ -56,6 +58,29 @@ def ignored_gains(args: argparse.Namespace) -> list[str]:
         for name, users in GAIN_OPTIONS.items()
         if getattr(args, name) is not None and args.controller not in users
     ]
+
+
+def non_negative_float(text: str) -> float:
+    """Parse a finite number >= 0 (an argparse type)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
+    return value
+
+
+def offset_mm(text: str) -> tuple[float, float, float]:
+    """Parse ``X,Y,Z`` (three finite numbers, mm; an argparse type)."""
+    parts = text.split(",")
+    try:
+        values = tuple(float(v) for v in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z in mm (e.g. 1,0,0), got {text!r}")
+    return values  # type: ignore[return-value]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -116,6 +141,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="measurement latency in steps (default: the scene's)",
     )
+    parser.add_argument(
+        "--noise",
+        type=non_negative_float,
+        default=None,
+        metavar="MM",
+        help="sensor noise σ per axis, mm (default: the scene's)",
+    )
+    parser.add_argument(
+        "--modulus-scale",
+        type=positive_float,
+        default=None,
+        metavar="S",
+        help="simulated robot's Young's modulus = S × the model's (default: the scene's)",
+    )
+    parser.add_argument(
+        "--attach-offset",
+        type=offset_mm,
+        default=None,
+        metavar="X,Y,Z",
+        help="move every cable attachment of the simulated robot, mm (default: the scene's)",
+    )
     parser.add_argument("--seed", type=non_negative_int, default=0, help="noise seed (0)")
     parser.add_argument("--radius", type=positive_float, default=15.0, help="circle radius, mm")
     parser.add_argument("--period", type=positive_int, default=191, help="steps per revolution")
@@ -155,7 +201,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
 
 
-def spec_from_args(args: argparse.Namespace) -> ExperimentSpec:
+def spec_from_args(args: argparse.Namespace, scene: softservo.Scene) -> ExperimentSpec:
     """The experiment the options describe (raises ValueError naming a bad option)."""
     if args.loss is None:
         loss = PAPER_LOSS if args.controller == "switched" else ()
@@ -192,7 +238,13 @@ def spec_from_args(args: argparse.Namespace) -> ExperimentSpec:
         trajectory=trajectory,
         realtime_hz=args.realtime,
         settle_steps=args.settle,
-        plant_overrides=sensor_overrides(latency=args.latency),
+        plant_overrides=plant_overrides(
+            scene,
+            latency=args.latency,
+            noise_mm=args.noise,
+            modulus_scale=args.modulus_scale,
+            attach_offset_mm=args.attach_offset,
+        ),
     )
 
 
@@ -251,14 +303,30 @@ def main(args: argparse.Namespace) -> int:
         raise
 
 
-def _main(args: argparse.Namespace) -> int:
-    with from_options():
-        spec = spec_from_args(args)
-    for warning in ignored_gains(args):
-        print(f"softservo run: warning: {warning}", file=sys.stderr)
+def execute(
+    args: argparse.Namespace, *, progress: bool | None = None, console: Console | None = None
+) -> ExperimentResult:
+    """Run the experiment ``softservo run`` options describe (the CLI and `softservo sweep`).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options of ``softservo run`` (`add_arguments`).
+    progress : bool, optional
+        Show the step progress bar (default: unless ``--quiet``).
+    console : rich.console.Console, optional
+        Where the progress bar goes (default stderr).
+
+    Raises
+    ------
+    CliError
+        A bad option (named), an unusable run folder, no simulated robot, or a hardware
+        robot that cannot start.
+    """
     scene = softservo.find_scene(args.scene)
+    with from_options():
+        spec = spec_from_args(args, scene)
     out = args.out if args.out is not None else Path("runs") / f"{scene.name}-{spec.controller}"
-    console = Console(quiet=args.json, width=None if sys.stdout.isatty() else 120)
     robot = None
     if args.robot is not None:
         from softservo.hardware import HardwareStop, open_robot
@@ -269,23 +337,31 @@ def _main(args: argparse.Namespace) -> int:
         except HardwareStop as exc:
             raise CliError(f"{exc} (nothing moved; torque is off)") from None
     try:
-        result = run_experiment(
+        return run_experiment(
             spec,
             scene,
             out,
             plant=robot,
-            progress=not args.quiet,
+            progress=not args.quiet if progress is None else progress,
             plots=not args.no_plots,
+            console=console,
         )
     except (PlantUnavailableError, RunFolderError) as exc:
         raise CliError(str(exc)) from None
     finally:
         if robot is not None:
             robot.shutdown("the run could not start")  # a no-op after a run
+
+
+def _main(args: argparse.Namespace) -> int:
+    for warning in ignored_gains(args):
+        print(f"softservo run: warning: {warning}", file=sys.stderr)
+    result = execute(args)
+    console = Console(quiet=args.json, width=None if sys.stdout.isatty() else 120)
     summary = result.summary
     if summary.get("earlier_run_moved_to"):
         print(
-            f"softservo run: {out} held an earlier run: it is kept in "
+            f"softservo run: {result.folder} held an earlier run: it is kept in "
             f"{summary['earlier_run_moved_to']}",
             file=sys.stderr,
         )

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 from rich.console import Console
 from rich.table import Table
@@ -28,7 +29,7 @@ from softservo.cli.common import (
 from softservo.control import analyse, analyse_worst
 from softservo.experiments import TrajectorySpec, default_circle, plant_factory
 from softservo.experiments.log import check_writable
-from softservo.experiments.mismatch import jacobian_pairs
+from softservo.experiments.mismatch import JacobianPair, jacobian_pairs
 from softservo.experiments.plant_factory import PlantUnavailableError
 from softservo.plots import plot_stable_region
 from softservo.scene import check_servo_scene
@@ -66,6 +67,37 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
 
 
+def scene_jacobian_pairs(
+    scene: softservo.Scene,
+    points: int = 8,
+    period: int = 191,
+    overrides: dict[str, Any] | None = None,
+) -> list[JacobianPair]:
+    """(J, Ĵ) of the simulated robot and its model at rest and at ``points`` of the circle.
+
+    Parameters
+    ----------
+    scene : Scene
+        The model's scene; its simulated robot gives J.
+    points : int
+        Configurations of the default circle besides rest, evenly spaced.
+    period : int
+        Steps per revolution of the circle.
+    overrides : dict, optional
+        The simulated robot's table overrides (`plant_factory.build_plant`), e.g. a
+        sweep point's mismatch.
+    """
+    model = softservo.Robot(scene)
+    plant = plant_factory.build_plant(scene, overrides=overrides)
+    steps: list[int] = []
+    trajectory = None
+    if points > 0:
+        choice = default_circle(model, TrajectorySpec(period_steps=period))
+        trajectory = choice.circle
+        steps = [round(i * period / points) for i in range(points)]
+    return jacobian_pairs(model, plant, trajectory, steps)
+
+
 def main(args: argparse.Namespace) -> int:
     """Run ``softservo stability``."""
     scene = softservo.find_scene(args.scene)
@@ -76,20 +108,12 @@ def main(args: argparse.Namespace) -> int:
             check_writable(out)
         except OSError as exc:
             raise CliError(str(exc)) from None
-    model = softservo.Robot(scene)
     try:
-        plant = plant_factory.build_plant(scene)
+        with from_options():
+            TrajectorySpec(period_steps=args.period)  # a bad --period is the user's
+        pairs = scene_jacobian_pairs(scene, args.points, args.period)
     except PlantUnavailableError as exc:
         raise CliError(str(exc)) from None
-    steps: list[int] = []
-    trajectory = None
-    if args.points > 0:
-        with from_options():
-            spec = TrajectorySpec(period_steps=args.period)
-        choice = default_circle(model, spec)
-        trajectory = choice.circle
-        steps = [round(i * args.period / args.points) for i in range(args.points)]
-    pairs = jacobian_pairs(model, plant, trajectory, steps)
     report = analyse_worst([(p.jacobian, p.model_jacobian) for p in pairs], args.kp, args.latency)
     per_point = [analyse(p.jacobian, p.model_jacobian, report.kp, args.latency) for p in pairs]
     worst = max(range(len(pairs)), key=lambda i: per_point[i].gamma)

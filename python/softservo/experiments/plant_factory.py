@@ -56,14 +56,48 @@ def build_plant(
     )
 
 
-def sensor_overrides(latency: int | None = None, noise_mm: float | None = None) -> dict:
-    """Overrides of the simulated robot's ``[sensor]`` table (only the values given)."""
-    table: dict[str, Any] = {}
+def plant_overrides(
+    scene: Scene,
+    *,
+    latency: int | None = None,
+    noise_mm: float | None = None,
+    modulus_scale: float | None = None,
+    attach_offset_mm: tuple[float, float, float] | None = None,
+) -> dict[str, dict[str, Any]]:
+    """Overrides of the simulated robot's ``[plant]`` and ``[sensor]`` tables (values given only).
+
+    Parameters
+    ----------
+    scene : Scene
+        The model's scene: its modulus and length unit turn the values into the file's form.
+    latency : int, optional
+        Measurement latency (steps).
+    noise_mm : float, optional
+        Sensor noise σ per axis (mm).
+    modulus_scale : float, optional
+        The plant's Young's modulus as a multiple of the model's.
+    attach_offset_mm : (float, float, float), optional
+        Added to every cable attachment point of the plant (mm).
+
+    Examples
+    --------
+    >>> from softservo import find_scene
+    >>> plant_overrides(find_scene("diamond"), latency=1, modulus_scale=1.0)["sensor"]
+    {'latency': 1}
+    """
+    mm = 1e-3 / scene.unit_scale  # one millimetre in the scene's length unit
+    sensor: dict[str, Any] = {}
     if latency is not None:
-        table["latency"] = int(latency)
+        sensor["latency"] = int(latency)
     if noise_mm is not None:
-        table["noise"] = float(noise_mm)
-    return {"sensor": table} if table else {}
+        sensor["noise"] = float(noise_mm) * mm
+    plant: dict[str, Any] = {}
+    if modulus_scale is not None:
+        plant["young_modulus"] = float(modulus_scale) * scene.young_modulus
+    if attach_offset_mm is not None:
+        plant["attach_offset"] = [float(v) * mm for v in attach_offset_mm]
+    tables = {"plant": plant, "sensor": sensor}
+    return {name: table for name, table in tables.items() if table}
 
 
 def simulated(robot: object) -> SimulatedPlant:
