@@ -6,7 +6,7 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 
-from softservo.cli import bench, demo, emulate, reduce, run, stability
+from softservo.cli import bench, demo, emulate, reduce, run, stability, sweep
 from softservo.cli.common import CliError, run_guarded
 
 # name -> (module with add_arguments(parser) and main(args) -> int, one-line help)
@@ -17,6 +17,7 @@ COMMANDS: dict[str, tuple[object, str]] = {
     "reduce": (reduce, "build the reduced-order model of a scene (POD basis, ECSW elements)"),
     "run": (run, "servo the simulated robot along a circle; log every step, plot, summarise"),
     "stability": (stability, "Theorem 1 and the exact loop for the simulated robot and its model"),
+    "sweep": (sweep, "a grid of runs on Dask into Parquet; 'sweep plot' draws its maps"),
 }
 
 

@@ -1,0 +1,15 @@
+"""Campaigns: ``softservo sweep`` runs a grid of ``softservo run`` on Dask into Parquet.
+
+- `spec`: the spec file (fixed options, ``[axes]``) and its grid;
+- `point`: one grid point on a worker (the run through ``softservo run``'s own function,
+  γ and the bounds), as one row;
+- `store`: the Parquet dataset, one part file per finished run;
+- `execute`: the Dask cluster, the progress bar, ``--resume``.
+
+This package sits beside the command line: each worker runs `softservo.cli.run.execute`.
+"""
+
+from softservo.campaign.spec import GridPoint, SweepSpec, read_spec
+from softservo.campaign.store import ResultStore, read_results
+
+__all__ = ["GridPoint", "ResultStore", "SweepSpec", "read_results", "read_spec"]

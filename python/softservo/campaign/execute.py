@@ -1,0 +1,241 @@
+"""Run a sweep's grid on Dask: a local cluster of processes, or an existing scheduler.
+
+The client submits one task per missing grid point (`softservo.campaign.point.run_point`)
+and writes each row to the result store as its task finishes, so the workers need no
+shared file system (only ``--keep-logs`` writes on the workers' disks). Ctrl-C or SIGTERM
+cancels what has not finished; every finished run is already on disk and ``--resume`` runs
+the rest.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+
+from softservo.campaign.point import base_row, run_point
+from softservo.campaign.spec import GridPoint, SweepSpec
+from softservo.campaign.store import ResultStore
+
+
+class SweepError(RuntimeError):
+    """The sweep cannot start as asked (results already there, no cluster)."""
+
+
+@dataclass(frozen=True)
+class SweepReport:
+    """What one ``softservo sweep`` did.
+
+    Attributes
+    ----------
+    grid_size : int
+        Points of the spec.
+    skipped : int
+        Points that had a row already (``--resume``).
+    ran : int
+        Runs finished (and written) now.
+    failed : int
+        Of those, runs whose verdict is "failed" or "diverged".
+    interrupted : bool
+        Stopped before the last run.
+    wall_time_s : float
+        From the first submission to the last row written.
+    workers : int
+        Workers of the cluster.
+    results : Path
+        The dataset (``DIR/results.parquet``).
+    """
+
+    grid_size: int
+    skipped: int
+    ran: int
+    failed: int
+    interrupted: bool
+    wall_time_s: float
+    workers: int
+    results: Path
+
+
+@contextmanager
+def dask_client(workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
+    """A ``distributed.Client``: on ``scheduler``, or on a new local cluster of processes.
+
+    The local cluster has ``workers`` single-threaded worker processes (default: one per
+    core), listening on 127.0.0.1 only (the dashboard on a free port of it).
+    """
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise SweepError(f"cannot reach the Dask scheduler {scheduler!r}: {exc}") from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    n = workers if workers is not None else (os.cpu_count() or 1)
+    cluster = LocalCluster(
+        n_workers=n,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address="127.0.0.1:0",  # no fixed port, loopback only
+        silence_logs=40,
+    )
+    try:
+        with Client(cluster) as client:
+            yield client
+    finally:
+        cluster.close()
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: str | Path,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    keep_logs: bool = False,
+    progress: bool = True,
+    console: Console | None = None,
+) -> SweepReport:
+    """Run every grid point of ``spec`` that has no row in ``out`` yet.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The grid.
+    out : str or Path
+        The sweep folder (``results.parquet`` in it; with ``keep_logs``, ``runs/<point id>``).
+    workers, scheduler :
+        See `dask_client`.
+    resume : bool
+        Run only the points without a row; without it, a folder holding results is refused.
+    keep_logs : bool
+        Keep each run's folder (its step log and summary) under ``out/runs``.
+    progress : bool
+        Show the progress bar (runs done, failed, ETA).
+
+    Raises
+    ------
+    SweepError
+        ``out`` holds results and ``resume`` is off, or the scheduler is unreachable.
+    """
+    store = ResultStore(out)
+    done = store.done()
+    if done and not resume:
+        raise SweepError(
+            f"{store.path} already holds {len(done)} results: pass --resume to run only the "
+            "missing points, or choose another --out"
+        )
+    points = spec.points()
+    todo = [p for p in points if p.point_id not in done]
+    console = console or Console(stderr=True)
+    start = time.perf_counter()
+    ran = failed = 0
+    interrupted = False
+    n_workers = 0
+    with (
+        _stop_on_sigterm(),
+        dask_client(workers, scheduler) as client,
+        _bar(progress, console) as bar,
+    ):
+        n_workers = len(client.scheduler_info().get("workers", {}))
+        task = bar.add_task("sweep", total=len(points), completed=len(points) - len(todo), failed=0)
+        from distributed import as_completed
+
+        session = uuid.uuid4().hex[:8]  # a cancelled task may still run: new keys each time
+        futures = {
+            client.submit(
+                run_point,
+                p,
+                spec.settings,
+                str(Path(out).resolve() / "runs" / p.point_id) if keep_logs else None,
+                key=f"softservo-run-{p.point_id}-{session}",
+                pure=False,
+            ): p
+            for p in todo
+        }
+        try:
+            for future in as_completed(futures):
+                try:
+                    row = future.result()
+                except Exception as exc:  # the worker died (or Dask failed): still a row
+                    row = lost_row(futures[future], exc)
+                store.write(row)
+                ran += 1
+                failed += row["verdict"] in ("failed", "diverged")
+                bar.update(task, advance=1, failed=failed)
+        except KeyboardInterrupt:
+            interrupted = True
+            client.cancel(list(futures))
+    return SweepReport(
+        grid_size=len(points),
+        skipped=len(points) - len(todo),
+        ran=ran,
+        failed=failed,
+        interrupted=interrupted,
+        wall_time_s=time.perf_counter() - start,
+        workers=n_workers,
+        results=store.path,
+    )
+
+
+def lost_row(point: GridPoint, exc: BaseException) -> dict[str, Any]:
+    """The row of a point whose task did not return (e.g. its worker process died)."""
+    return {
+        **base_row(point),
+        "verdict": "failed",
+        "observed_stable": False,
+        "error": f"task lost: {type(exc).__name__}: {exc}",
+    }
+
+
+@contextmanager
+def _stop_on_sigterm() -> Iterator[None]:
+    """SIGTERM stops the sweep as Ctrl-C does (finished rows are on disk already)."""
+
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread: leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _bar(enabled: bool, console: Console) -> Progress:
+    return Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("[red]{task.fields[failed]} failed"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        disable=not enabled,
+    )
