@@ -6,7 +6,7 @@ On the built-in Diamond, one grid (kp × run length × seed, closed loop, the de
 and sensor, γ at rest and 8 circle points as ``softservo stability``):
 
 * baseline, measured in the same run: the grid's points one after the other in this
-  process (`softservo.campaign.point.run_point`, no Dask): the cost of a run itself;
+  process (`softservo.cli.campaign.point.run_point`, no Dask): the cost of a run itself;
 * the same grid through ``run_sweep`` on a local cluster of 1 and of 2 worker processes
   (started before the clock, startup timed apart): runs per minute, speed-up over 1 worker;
 * the serial costs a campaign cannot spread over workers: Dask's round trip per task (500
@@ -40,10 +40,10 @@ import numpy as np  # noqa: E402
 from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
-from softservo.campaign.execute import run_sweep  # noqa: E402
-from softservo.campaign.point import run_point  # noqa: E402
-from softservo.campaign.spec import read_spec  # noqa: E402
-from softservo.campaign.store import ResultStore, read_results  # noqa: E402
+from softservo.cli.campaign.execute import run_sweep  # noqa: E402
+from softservo.cli.campaign.point import run_point  # noqa: E402
+from softservo.cli.campaign.spec import read_spec  # noqa: E402
+from softservo.cli.campaign.store import ResultStore, read_results  # noqa: E402
 
 console = Console(width=120)
 N_EMPTY_TASKS = 500

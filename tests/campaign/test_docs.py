@@ -4,7 +4,7 @@ import doctest
 
 import pytest
 
-from softservo.campaign import spec, store
+from softservo.cli.campaign import spec, store
 from softservo.experiments import plant_factory
 
 

@@ -18,8 +18,8 @@ from pathlib import Path
 import pytest
 
 from softservo.builtin import builtin_scene_path
-from softservo.campaign.store import read_results
 from softservo.cli import main
+from softservo.cli.campaign.store import read_results
 
 pytestmark = pytest.mark.slow
 

@@ -2,8 +2,8 @@
 
 import pytest
 
-from softservo.campaign.spec import read_spec
 from softservo.cli import main
+from softservo.cli.campaign.spec import read_spec
 from softservo.toml_check import SceneError
 
 

@@ -72,8 +72,8 @@ def main(args: argparse.Namespace) -> int:
         raise CliError(f"unexpected argument {str(args.results)!r} (a sweep takes one SPEC)")
     if args.out is None:
         raise CliError("a sweep needs --out DIR (its results go to DIR/results.parquet)")
-    from softservo.campaign.execute import SweepError, run_sweep
-    from softservo.campaign.spec import read_spec
+    from softservo.cli.campaign.execute import SweepError, run_sweep
+    from softservo.cli.campaign.spec import read_spec
 
     spec = read_spec(args.spec)
     console = Console(stderr=True)
@@ -122,7 +122,7 @@ def main(args: argparse.Namespace) -> int:
 def _plot(args: argparse.Namespace) -> int:
     if args.results is None:
         raise CliError("usage: softservo sweep plot RESULTS (DIR/results.parquet or DIR)")
-    from softservo.campaign.store import read_results
+    from softservo.cli.campaign.store import read_results
     from softservo.plots.sweep_maps import plot_sweep_maps
 
     table = read_results(args.results)

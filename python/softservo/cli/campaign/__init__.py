@@ -6,10 +6,11 @@
 - `store`: the Parquet dataset, one part file per finished run;
 - `execute`: the Dask cluster, the progress bar, ``--resume``.
 
-This package sits beside the command line: each worker runs `softservo.cli.run.execute`.
+It is part of the command line: each worker runs `softservo.cli.run.execute`, the function
+``softservo run`` runs.
 """
 
-from softservo.campaign.spec import GridPoint, SweepSpec, read_spec
-from softservo.campaign.store import ResultStore, read_results
+from softservo.cli.campaign.spec import GridPoint, SweepSpec, read_spec
+from softservo.cli.campaign.store import ResultStore, read_results
 
 __all__ = ["GridPoint", "ResultStore", "SweepSpec", "read_results", "read_spec"]

@@ -1,6 +1,6 @@
 """Run a sweep's grid on Dask: a local cluster of processes, or an existing scheduler.
 
-The client submits one task per missing grid point (`softservo.campaign.point.run_point`)
+The client submits one task per missing grid point (`softservo.cli.campaign.point.run_point`)
 and writes each row to the result store as its task finishes, so the workers need no
 shared file system (only ``--keep-logs`` writes on the workers' disks). Ctrl-C or SIGTERM
 cancels what has not finished; every finished run is already on disk and ``--resume`` runs
@@ -29,9 +29,9 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-from softservo.campaign.point import base_row, run_point
-from softservo.campaign.spec import GridPoint, SweepSpec
-from softservo.campaign.store import ResultStore
+from softservo.cli.campaign.point import base_row, run_point
+from softservo.cli.campaign.spec import GridPoint, SweepSpec
+from softservo.cli.campaign.store import ResultStore
 
 
 class SweepError(RuntimeError):

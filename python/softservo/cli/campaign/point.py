@@ -32,8 +32,8 @@ from typing import Any
 import numpy as np
 
 import softservo
-from softservo.campaign.spec import SWEEP_DEFAULTS, GridPoint
 from softservo.cli import run as run_cli
+from softservo.cli.campaign.spec import SWEEP_DEFAULTS, GridPoint
 from softservo.cli.stability import scene_jacobian_pairs
 from softservo.control import analyse_worst
 from softservo.experiments.runner import ExperimentResult
