@@ -2,8 +2,8 @@
 
 Run:  .venv/bin/python benchmarks/bench_sweep.py [--quick] [--steps S] [--json]
 
-On the built-in Diamond, one grid (kp × run length × seed, closed loop, the default plant
-and sensor, γ at rest and 8 circle points as ``softservo stability``):
+On the built-in Diamond, one grid (3 kp × 2 run lengths × ``--seeds``, closed loop, the
+default plant and sensor, γ at rest and 8 circle points as ``softservo stability``):
 
 * baseline, measured in the same run: the grid's points one after the other in this
   process (`softservo.cli.campaign.point.run_point`, no Dask): the cost of a run itself;
@@ -40,7 +40,7 @@ import numpy as np  # noqa: E402
 from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
-from softservo.cli.campaign.execute import run_sweep  # noqa: E402
+from softservo.cli.campaign.execute import local_cluster, run_sweep  # noqa: E402
 from softservo.cli.campaign.point import run_point  # noqa: E402
 from softservo.cli.campaign.spec import read_spec  # noqa: E402
 from softservo.cli.campaign.store import ResultStore, read_results  # noqa: E402
@@ -68,17 +68,8 @@ def serial_baseline(spec) -> list[dict]:
 
 def on_cluster(spec, workers: int, folder: Path) -> dict:
     """The grid through run_sweep on a fresh local cluster of ``workers`` processes."""
-    from distributed import LocalCluster
-
     t0 = time.perf_counter()
-    cluster = LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address="127.0.0.1:0",  # no fixed port, loopback only
-        silence_logs=40,
-    )
+    cluster = local_cluster(workers)
     startup = time.perf_counter() - t0
     try:
         report = run_sweep(spec, folder, scheduler=cluster.scheduler_address, progress=True)
@@ -137,14 +128,15 @@ def campaign_time(n: int, w: int, t_run: float, t_serial: float, startup: float)
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="6 short runs instead of 12")
-    parser.add_argument("--steps", type=int, default=120, help="longer run length of the grid")
+    parser.add_argument("--quick", action="store_true", help="4 shorter runs instead of 6")
+    parser.add_argument("--steps", type=int, default=60, help="longer run length of the grid")
+    parser.add_argument("--seeds", type=int, default=1, help="seeds per (kp, length)")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = parser.parse_args()
-    steps = 60 if args.quick else args.steps
+    steps = 40 if args.quick else args.steps
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "spec.toml"
-        path.write_text(spec_text(steps, 3, 1 if args.quick else 2))
+        path.write_text(spec_text(steps, 2 if args.quick else 3, args.seeds))
         spec = read_spec(path)
         console.print(f"grid: {spec.size} runs of {steps // 2} and {steps} steps")
         t0 = time.perf_counter()

@@ -19,6 +19,7 @@ import pytest
 
 from softservo.builtin import builtin_scene_path
 from softservo.cli import main
+from softservo.cli.campaign.execute import local_cluster
 from softservo.cli.campaign.store import read_results
 
 pytestmark = pytest.mark.slow
@@ -45,15 +46,7 @@ def scene(tmp_path_factory):
 @pytest.fixture(scope="module")
 def scheduler():
     """A LocalCluster of 2 single-threaded worker processes on 127.0.0.1."""
-    distributed = pytest.importorskip("distributed")
-    cluster = distributed.LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address="127.0.0.1:0",  # no fixed port, loopback only
-        silence_logs=40,
-    )
+    cluster = local_cluster(2)
     yield cluster.scheduler_address
     cluster.close()
 

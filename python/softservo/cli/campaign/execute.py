@@ -72,14 +72,27 @@ class SweepReport:
     results: Path
 
 
+def local_cluster(workers: int | None = None) -> Any:
+    """A ``distributed.LocalCluster`` of ``workers`` single-threaded processes on 127.0.0.1.
+
+    One worker per core by default; the dashboard on a free port of 127.0.0.1.
+    """
+    from distributed import LocalCluster
+
+    return LocalCluster(
+        n_workers=workers if workers is not None else (os.cpu_count() or 1),
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address="127.0.0.1:0",
+        silence_logs=40,
+    )
+
+
 @contextmanager
 def dask_client(workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
-    """A ``distributed.Client``: on ``scheduler``, or on a new local cluster of processes.
-
-    The local cluster has ``workers`` single-threaded worker processes (default: one per
-    core), listening on 127.0.0.1 only (the dashboard on a free port of it).
-    """
-    from distributed import Client, LocalCluster
+    """A ``distributed.Client``: on ``scheduler``, or on a new `local_cluster`."""
+    from distributed import Client
 
     if scheduler is not None:
         try:
@@ -91,15 +104,7 @@ def dask_client(workers: int | None = None, scheduler: str | None = None) -> Ite
         finally:
             client.close()
         return
-    n = workers if workers is not None else (os.cpu_count() or 1)
-    cluster = LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address="127.0.0.1:0",  # no fixed port, loopback only
-        silence_logs=40,
-    )
+    cluster = local_cluster(workers)
     try:
         with Client(cluster) as client:
             yield client

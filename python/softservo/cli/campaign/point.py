@@ -114,10 +114,11 @@ def _prediction(point: GridPoint, n_points: int) -> dict[str, Any]:
     try:
         args = point.namespace("unused")
         scene = softservo.find_scene(args.scene)
-        overrides = run_cli.spec_from_args(args, scene).plant_overrides
+        spec = run_cli.spec_from_args(args, scene)
+        overrides = spec.plant_overrides
         latency = _latency(scene, overrides)
         pairs = _pairs(str(args.scene), json.dumps(overrides.get("plant", {})), n_points)
-        report = analyse_worst(pairs, args.kp, latency)
+        report = analyse_worst(pairs, spec.config.kp, latency)  # the kp the run used
     except Exception as exc:
         return {"prediction_error": _error_text(exc)}
     return {

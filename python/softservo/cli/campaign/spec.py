@@ -14,6 +14,7 @@ The ``[sweep]`` table holds the sweep's own settings (`SWEEP_DEFAULTS`).
 from __future__ import annotations
 
 import argparse
+import functools
 import hashlib
 import itertools
 import json
@@ -50,6 +51,12 @@ def run_parser() -> argparse.ArgumentParser:
     return parser
 
 
+@functools.cache
+def _run_defaults() -> dict[str, Any]:
+    """Every ``softservo run`` option's default (what the command line gives when unset)."""
+    return {a.dest: a.default for a in run_parser()._actions if a.dest != "help"}
+
+
 def option_actions() -> dict[str, argparse.Action]:
     """The ``softservo run`` options a spec may set, by key (argparse ``dest``)."""
     return {a.dest: a for a in run_parser()._actions if a.dest not in RESERVED}
@@ -81,11 +88,9 @@ class GridPoint:
 
     def namespace(self, out: str | Path) -> argparse.Namespace:
         """The ``softservo run`` options of this point, writing its folder to ``out``."""
-        args = run_parser().parse_args([str(self.options["scene"])])
-        for key, value in self.options.items():
-            setattr(args, key, value)
-        args.out, args.quiet, args.no_plots, args.json = Path(out), True, True, False
-        return args
+        values = {**_run_defaults(), **self.options}
+        values.update(out=Path(out), quiet=True, no_plots=True, json=False)
+        return argparse.Namespace(**values)
 
     def label(self) -> str:
         """The swept values, short (for progress and error messages)."""
