@@ -9,6 +9,7 @@ the rest.
 
 from __future__ import annotations
 
+import logging
 import os
 import signal
 import time
@@ -32,6 +33,9 @@ from rich.progress import (
 from softservo.cli.campaign.point import base_row, run_point
 from softservo.cli.campaign.spec import GridPoint, SweepSpec
 from softservo.cli.campaign.store import ResultStore
+
+#: Seconds to wait for the cluster to shut down (a loaded machine needs more than Dask's 2 s).
+CLOSE_TIMEOUT_S = 30
 
 
 class SweepError(RuntimeError):
@@ -79,14 +83,28 @@ def local_cluster(workers: int | None = None) -> Any:
     """
     from distributed import LocalCluster
 
-    return LocalCluster(
-        n_workers=workers if workers is not None else (os.cpu_count() or 1),
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address="127.0.0.1:0",
-        silence_logs=40,
-    )
+    with _sigint_ignored():  # inherited by the workers: Ctrl-C stops the client, which
+        return LocalCluster(  # closes them, instead of a traceback from every worker
+            n_workers=workers if workers is not None else (os.cpu_count() or 1),
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address="127.0.0.1:0",
+            silence_logs=logging.CRITICAL,  # the workers' shutdown chatter is not the user's
+        )
+
+
+@contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    try:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread: leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 @contextmanager
@@ -102,14 +120,25 @@ def dask_client(workers: int | None = None, scheduler: str | None = None) -> Ite
         try:
             yield client
         finally:
-            client.close()
+            _quietly(client.close, timeout=CLOSE_TIMEOUT_S)
         return
     cluster = local_cluster(workers)
     try:
-        with Client(cluster) as client:
+        client = Client(cluster)
+        try:
             yield client
+        finally:
+            _quietly(client.close, timeout=CLOSE_TIMEOUT_S)
     finally:
-        cluster.close()
+        _quietly(cluster.close, timeout=CLOSE_TIMEOUT_S)
+
+
+def _quietly(close: Any, **kwargs: Any) -> None:
+    """Close a client or cluster; a slow or failed shutdown loses nothing (rows are on disk)."""
+    try:
+        close(**kwargs)
+    except (OSError, RuntimeError):  # TimeoutError and CommClosedError are OSErrors
+        pass
 
 
 def run_sweep(
@@ -182,14 +211,23 @@ def run_sweep(
         }
         try:
             for future in as_completed(futures):
+                if future.cancelled():
+                    continue  # stopped by us, not failed: --resume runs it
                 try:
                     row = future.result()
                 except Exception as exc:  # the worker died (or Dask failed): still a row
                     row = lost_row(futures[future], exc)
-                store.write(row)
+                stop = False
+                try:
+                    store.write(row)
+                except KeyboardInterrupt:  # Ctrl-C while writing: keep this row, then stop
+                    store.write(row)
+                    stop = True
                 ran += 1
                 failed += row["verdict"] in ("failed", "diverged")
                 bar.update(task, advance=1, failed=failed)
+                if stop:
+                    raise KeyboardInterrupt
         except KeyboardInterrupt:
             interrupted = True
             client.cancel(list(futures))

@@ -54,8 +54,12 @@ class ResultStore:
         """Write one run's row as its part file (atomically: a temporary name, then a rename)."""
         target = self.path / f"{_PREFIX}{row['point_id']}{_SUFFIX}"
         tmp = target.with_suffix(".tmp")
-        pq.write_table(pa.Table.from_pylist([row]), tmp)
-        os.replace(tmp, target)
+        try:
+            pq.write_table(pa.Table.from_pylist([row]), tmp)
+            os.replace(tmp, target)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
         return target
 
 
