@@ -46,6 +46,7 @@ def test_num_range_includes_both_ends(tmp_path):
     ("text", "reason"),
     [
         ('scene = "diamond"\nkq = 0.5\n', "spec.toml:2: unknown key 'kq'"),
+        ('scene = "diamond"\nrobot = "dxl.toml"\n', "spec.toml:2: unknown key 'robot'"),
         (
             'scene = "diamond"\n[axes]\n\nlatncy = [0, 1]\n',
             "spec.toml:4: unknown key '[axes] latncy'",

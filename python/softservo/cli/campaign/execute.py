@@ -33,6 +33,7 @@ from rich.progress import (
 from softservo.cli.campaign.point import base_row, run_point
 from softservo.cli.campaign.spec import GridPoint, SweepSpec
 from softservo.cli.campaign.store import ResultStore
+from softservo.experiments.stop_signals import StopSignals
 
 #: Seconds to wait for the cluster to shut down (a loaded machine needs more than Dask's 2 s).
 CLOSE_TIMEOUT_S = 30
@@ -188,8 +189,9 @@ def run_sweep(
     ran = failed = 0
     interrupted = False
     n_workers = 0
+    stops = StopSignals()  # SIGTERM stops the sweep as Ctrl-C does
     with (
-        _stop_on_sigterm(),
+        stops,
         dask_client(workers, scheduler) as client,
         _bar(progress, console) as bar,
     ):
@@ -217,17 +219,11 @@ def run_sweep(
                     row = future.result()
                 except Exception as exc:  # the worker died (or Dask failed): still a row
                     row = lost_row(futures[future], exc)
-                stop = False
-                try:
+                with stops.deferred():  # a stop while writing keeps this row first
                     store.write(row)
-                except KeyboardInterrupt:  # Ctrl-C while writing: keep this row, then stop
-                    store.write(row)
-                    stop = True
-                ran += 1
-                failed += row["verdict"] in ("failed", "diverged")
-                bar.update(task, advance=1, failed=failed)
-                if stop:
-                    raise KeyboardInterrupt
+                    ran += 1
+                    failed += row["verdict"] in ("failed", "diverged")
+                    bar.update(task, advance=1, failed=failed)
         except KeyboardInterrupt:
             interrupted = True
             client.cancel(list(futures))
@@ -251,24 +247,6 @@ def lost_row(point: GridPoint, exc: BaseException) -> dict[str, Any]:
         "observed_stable": False,
         "error": f"task lost: {type(exc).__name__}: {exc}",
     }
-
-
-@contextmanager
-def _stop_on_sigterm() -> Iterator[None]:
-    """SIGTERM stops the sweep as Ctrl-C does (finished rows are on disk already)."""
-
-    def interrupt(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
-
-    try:
-        previous = signal.signal(signal.SIGTERM, interrupt)
-    except ValueError:  # not the main thread: leave signals alone
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def _bar(enabled: bool, console: Console) -> Progress:

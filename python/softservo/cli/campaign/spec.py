@@ -28,8 +28,9 @@ import softservo
 from softservo.cli import run as run_cli
 from softservo.toml_check import SceneError, SourceText, TableReader
 
-#: Options a sweep sets itself (the run folder, output and progress of each run).
-RESERVED = ("out", "json", "quiet", "no_plots")
+#: Options a sweep sets itself (the run folder, output and progress of each run), and the
+#: hardware robot (a campaign's runs are simulated, many at once).
+RESERVED = ("out", "json", "quiet", "no_plots", "robot")
 #: ``[sweep]`` keys and their defaults.
 SWEEP_DEFAULTS: dict[str, Any] = {
     # Configurations of the circle (besides rest) at which γ and the bounds are taken,
@@ -289,4 +290,5 @@ def _check_points(spec: SweepSpec, source: SourceText) -> None:
         try:
             run_cli.spec_from_args(point.namespace("unused"), scene)
         except ValueError as exc:
-            raise SceneError(f"{source.path}: grid point {point.label()}: {exc}") from None
+            where = f"grid point {point.label()}" if point.swept else "every grid point"
+            raise SceneError(f"{source.path}: {where}: {exc}") from None
