@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 
+#include "fem/cable_commands.hpp"
 #include "fem/cables.hpp"
 #include "fem/compliance.hpp"
 #include "fem/elements.hpp"
@@ -16,33 +17,8 @@ namespace {
 void check_commands(const Model& m, const Workspace& ws) {
   for (int c = 0; c < m.n_actuators(); ++c) {
     const Cable& cable = m.cables[c];
-    if (ws.mode[c] == CableMode::Displacement) {
-      const double d = ws.delta_cmd[c];
-      if (!std::isfinite(d)) {
-        throw InputError(concat("cable ", c, " '", cable.name, "': displacement command is ", d));
-      }
-      if (d > cable.max_displacement) {
-        throw InfeasibleCommandError(concat("cable ", c, " '", cable.name, "': displacement ", d,
-                                            " m exceeds its limit ", cable.max_displacement, " m"),
-                                     c);
-      }
-      if (d >= cable.rest_length) {
-        throw InfeasibleCommandError(
-            concat("cable ", c, " '", cable.name, "': displacement ", d,
-                   " m is not shorter than the cable (", cable.rest_length, " m)"),
-            c);
-      }
-    } else {
-      const double f = ws.lambda_cmd[c];
-      if (!std::isfinite(f)) {
-        throw InputError(concat("cable ", c, " '", cable.name, "': force command is ", f));
-      }
-      if (f < 0) {
-        throw InfeasibleCommandError(
-            concat("cable ", c, " '", cable.name, "': tension ", f, " N < 0 (cables only pull)"),
-            c);
-      }
-    }
+    check_cable_command(c, cable.name, ws.mode[c] == CableMode::Force, ws.delta_cmd[c],
+                        ws.lambda_cmd[c], cable.max_displacement, cable.rest_length);
   }
 }
 

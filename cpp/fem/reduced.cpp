@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <cmath>
 
+#include "fem/cable_commands.hpp"
 #include "fem/errors.hpp"
 #include "fem/lcp.hpp"
 #include "fem/rotation.hpp"
@@ -336,33 +337,8 @@ void solve(const ReducedModel& m, ReducedState& st) {
 void check_commands(const ReducedModel& m, const ReducedState& st) {
   for (int c = 0; c < m.n_actuators(); ++c) {
     const ReducedCable& cable = m.cables[c];
-    if (!st.force_mode[c]) {
-      const double d = st.delta_cmd[c];
-      if (!std::isfinite(d)) {
-        throw InputError(concat("cable ", c, " '", cable.name, "': displacement command is ", d));
-      }
-      if (d > cable.max_displacement) {
-        throw InfeasibleCommandError(concat("cable ", c, " '", cable.name, "': displacement ", d,
-                                            " m exceeds its limit ", cable.max_displacement, " m"),
-                                     c);
-      }
-      if (d >= cable.rest_length) {
-        throw InfeasibleCommandError(
-            concat("cable ", c, " '", cable.name, "': displacement ", d,
-                   " m is not shorter than the cable (", cable.rest_length, " m)"),
-            c);
-      }
-    } else {
-      const double f = st.lambda_cmd[c];
-      if (!std::isfinite(f)) {
-        throw InputError(concat("cable ", c, " '", cable.name, "': force command is ", f));
-      }
-      if (f < 0) {
-        throw InfeasibleCommandError(
-            concat("cable ", c, " '", cable.name, "': tension ", f, " N < 0 (cables only pull)"),
-            c);
-      }
-    }
+    check_cable_command(c, cable.name, st.force_mode[c], st.delta_cmd[c], st.lambda_cmd[c],
+                        cable.max_displacement, cable.rest_length);
   }
 }
 

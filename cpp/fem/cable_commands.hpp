@@ -1,0 +1,13 @@
+// The checks every cable command passes before a solve (full and reduced models alike).
+#pragma once
+
+#include <string>
+
+namespace fem {
+
+// Throws InputError for a non-finite command and InfeasibleCommandError (naming cable c) for
+// a shortening beyond the cable's limit or its length, or a negative tension.
+void check_cable_command(int c, const std::string& name, bool force, double displacement,
+                         double tension, double max_displacement, double rest_length);
+
+}  // namespace fem
