@@ -376,8 +376,9 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     console = Console(stderr=args.json)
+    start = machine()
     results = [bench_mesh(k, args, console) for k in keys]
-    summary = {"machine": machine(), "results": results, "rtol": RTOL, "full_policy": FULL_POLICY}
+    summary = {"machine": start, "results": results, "rtol": RTOL, "full_policy": FULL_POLICY}
     summary["machine"]["load_average_end"] = list(os.getloadavg())
     if args.json:
         print(json.dumps(summary, indent=2))
