@@ -288,6 +288,19 @@ def summary_table(summary: dict) -> Table:
             f"{c['p50']:.1f} / {c['p90']:.1f} / {c['p99']:.1f} / {c['max']:.1f} ms",
         )
         table.add_row("loop overruns (with the simulated robot)", str(rt["loop_overruns"]))
+    hw = summary.get("hardware")
+    if hw:  # softservo run --robot: the bus, the markers and how the run ended
+        for label, key in (
+            ("bus round trip p50 / p99", "bus_ms"),
+            ("marker age p50 / p99", "marker_age_ms"),
+        ):
+            if hw.get(key):
+                table.add_row(label, f"{hw[key]['p50']:.1f} / {hw[key]['p99']:.1f} ms")
+        down = hw["shutdown"]
+        table.add_row("ended", str(summary.get("ended")))
+        table.add_row(
+            "cables back at zero, torque off", f"{down['settled_at_zero']}, {down['torque_off']}"
+        )
     return table
 
 
