@@ -7,7 +7,7 @@ from pathlib import Path
 from softservo.toml_check import SceneError
 
 # name -> scene file in the meshes folder
-BUILTIN_SCENES = {"diamond": "diamond.toml"}
+BUILTIN_SCENES = {"diamond": "diamond.toml", "finger": "finger.toml", "trunk": "trunk.toml"}
 
 
 def meshes_dir() -> Path:
