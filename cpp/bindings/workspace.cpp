@@ -101,6 +101,7 @@ Every attribute is validated by the core when set.)doc");
       .def_readonly("iterations", &fem::SolveStats::iterations)
       .def_readonly("factorizations", &fem::SolveStats::factorizations)
       .def_readonly("bisections", &fem::SolveStats::bisections)
+      .def_readonly("roundoff_accepted", &fem::SolveStats::roundoff_accepted)
       .def_readonly("residual", &fem::SolveStats::residual)
       .def_readonly("constraint", &fem::SolveStats::constraint)
       .def_readonly("tangent_consistent", &fem::SolveStats::tangent_consistent)

@@ -100,7 +100,7 @@ void refactorize(const Model& m, Workspace& ws) {
   ws.stats.t_assembly += r.t_assembly;
   ws.stats.t_factor += r.t_factor;
   ws.stats.factorizations += r.factorizations;
-  ws.stats.tangent_consistent = r.kind == TangentKind::Consistent;
+  ws.stats.tangent_consistent = r.kind == TangentKind::Consistent && !r.fell_back;
   if (r.fell_back) ws.tangent_fallbacks += 1;
   ws.factor_current = true;
   ws.factor_age = 0;
@@ -180,6 +180,7 @@ const SolveStats& solve_equilibrium(const Model& m, Workspace& ws) {
   ws.stats.iterations = 0;
   ws.stats.factorizations = 0;
   ws.stats.bisections = 0;
+  ws.stats.roundoff_accepted = false;
   ws.stats.clear_times();
   ws.factor_age += 1;
   ws.x_start = ws.x;

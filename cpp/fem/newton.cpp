@@ -14,6 +14,15 @@
 namespace fem {
 namespace {
 
+// Anderson depth for iterations on the stand-in of an indefinite tangent (linear convergence).
+constexpr int kFallbackDepth = 6;
+// Stagnation: the best merit has not halved in kStallWindow iterations (Newton's merit need
+// not fall every iteration on a non-convex energy).
+constexpr int kStallWindow = 12;
+constexpr double kStallRatio = 0.5;
+// A residual within this many units of round-off of the forces' size is converged.
+constexpr double kRoundoffUnits = 1e3;
+
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
@@ -59,13 +68,22 @@ Measure measure(const Model& m, Workspace& ws) {
   return {ws.residual.norm() / ref, worst, ref};
 }
 
+// The merit that round-off alone leaves: the residual sums element forces of the size of
+// |f_int| (larger than the load where stresses balance each other), each exact to eps.
+double roundoff_floor(const Model& m, const Workspace& ws, const Measure& now) {
+  const double forces = std::max(ws.f_int.norm(), now.reference);
+  return kRoundoffUnits * std::numeric_limits<double>::epsilon() * std::sqrt(double(m.n_free)) *
+         forces / now.reference;
+}
+
 // One (modified) Newton update: the step ws.dx and the tension step `dlambda`.
 void newton_step(const Model& m, Workspace& ws, const Measure& now, SmallVec& dlambda) {
   const int na = m.n_actuators();
   auto t0 = Clock::now();
   update_actuator_solves(m, ws);
   // Modified Newton only needs an approximate inverse: the residual is exact anyway.
-  const bool single = ws.settings.mixed_precision && ws.factor->has_single() &&
+  const bool single = ws.settings.mixed_precision && !ws.double_solves &&
+                      ws.factor->has_single() &&
                       ws.settings.factor_policy != FactorPolicy::EveryIteration;
   if (now.residual <= 0.1 * ws.settings.rtol) {
     // Forces already balanced (a new cable command from an equilibrium): only the cables move.
@@ -145,8 +163,10 @@ void start_or_take_background_factor(const Model& m, Workspace& ws) {
 // are scaled by a cable compliance so that both parts of the iterate are lengths.
 void accelerate(const Model& m, Workspace& ws, SmallVec& dlambda) {
   const int nf = m.n_free, na = m.n_actuators();
-  if (ws.anderson_z.size() != nf + na) {
-    ws.anderson.resize(nf + na, ws.settings.anderson_depth);
+  const int depth = ws.settings.anderson_depth > 0 ? ws.settings.anderson_depth : kFallbackDepth;
+  if (ws.anderson_z.size() != nf + na || ws.anderson_depth_used != depth) {
+    ws.anderson_depth_used = depth;
+    ws.anderson.resize(nf + na, depth);
     ws.anderson_z.setZero(nf + na);
     ws.anderson_g.setZero(nf + na);
   }
@@ -183,8 +203,11 @@ void solve_fixed_commands(const Model& m, Workspace& ws) {
   }
   SmallVec dlambda;
   double previous = std::numeric_limits<double>::infinity();
+  double progress_mark = std::numeric_limits<double>::infinity();  // best merit, halved
   ws.stats.history.clear();
   ws.anderson.clear();
+  ws.double_solves = false;
+  int stall_start = 0;  // the iteration of the last halving of the best merit
   if (s.factor_policy == FactorPolicy::Background) start_or_take_background_factor(m, ws);
   for (int it = 0;; ++it) {
     const Measure now = measure(m, ws);
@@ -196,6 +219,32 @@ void solve_fixed_commands(const Model& m, Workspace& ws) {
       ws.stats.iterations = it;
       if (ws.background) ws.background->submit(ws.x, ws.rotation, ws.lambda);
       return;
+    }
+    // Stagnation: accept a residual at round-off; otherwise solve in double precision with a
+    // fresh factor once, then give up early (the caller sub-steps the command).
+    if (merit < kStallRatio * progress_mark) {
+      progress_mark = merit;
+      stall_start = it;
+    }
+    if (it - stall_start >= kStallWindow) {
+      if (merit <= roundoff_floor(m, ws, now)) {
+        ws.stats.iterations = it;
+        ws.stats.roundoff_accepted = true;
+        if (ws.background) ws.background->submit(ws.x, ws.rotation, ws.lambda);
+        return;
+      }
+      const bool single_used = s.mixed_precision && s.factor_policy != FactorPolicy::EveryIteration;
+      if (!single_used || ws.double_solves) {
+        throw ConvergenceError(
+            concat("no equilibrium: Newton's method stagnated after ", it,
+                   " iterations at relative residual ", now.residual, ", cable constraint ",
+                   now.constraint, " (tolerance ", s.rtol, ")"),
+            it);
+      }
+      ws.double_solves = true;
+      refactorize(m, ws);
+      ws.anderson.clear();
+      stall_start = it;
     }
     if (it == s.max_iterations) {
       throw ConvergenceError(
@@ -225,13 +274,15 @@ void solve_fixed_commands(const Model& m, Workspace& ws) {
     }
     if (refactor && !(ws.factor_current && ws.factor->ok())) {
       refactorize(m, ws);
-      ws.anderson.clear();  // the fixed-point map changed
+      // The fixed-point map changed, unless the tangent is the positive definite stand-in
+      // of an indefinite one: its iterations converge linearly and are accelerated across
+      // refactorisations.
+      if (ws.stats.tangent_consistent) ws.anderson.clear();
     }
     previous = merit;
     newton_step(m, ws, now, dlambda);
-    if (s.anderson_depth > 0 && s.factor_policy != FactorPolicy::EveryIteration) {
-      accelerate(m, ws, dlambda);
-    }
+    const bool modified = s.anderson_depth > 0 && s.factor_policy != FactorPolicy::EveryIteration;
+    if (modified || (!ws.stats.tangent_consistent && it > 0)) accelerate(m, ws, dlambda);
     ws.x_backup = ws.x;
     ws.lambda_backup = ws.lambda;
     double alpha = 1.0;

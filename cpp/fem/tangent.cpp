@@ -1,6 +1,8 @@
 #include "fem/tangent.hpp"
 
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
 
 #include "fem/cables.hpp"
 #include "fem/elements.hpp"
@@ -19,22 +21,47 @@ double since(Clock::time_point t0) {
 FactorReport factorize_tangent(const Model& m, const TangentState& state, TangentKind kind,
                                VecX& values, SparseCholesky& factor) {
   FactorReport report;
-  // The exact Hessian is indefinite near instabilities: fall back to SOFA's tangent, which is
-  // positive semi-definite per element. (Projecting each element's twist block instead was
-  // measured to be a worse approximation of J: 7.9% vs 5.3% on the Diamond.)
-  for (TangentKind k : {kind, TangentKind::FixedRotation}) {
+  auto assemble = [&](TangentKind k, VecX& into) {
     auto t0 = Clock::now();
-    assemble_elements(m, state.x, state.rotation, k, values);
-    add_cable_stiffness(m, state.x, state.lambda, values);
+    assemble_elements(m, state.x, state.rotation, k, into);
+    add_cable_stiffness(m, state.x, state.lambda, into);
     report.t_assembly += since(t0);
-    t0 = Clock::now();
-    const bool ok = factor.factorize(values.data());
+  };
+  auto try_factor = [&](const VecX& v) {
+    auto t0 = Clock::now();
+    const bool ok = factor.factorize(v.data());
     report.t_factor += since(t0);
     report.factorizations += 1;
-    report.kind = k;
-    if (ok) return report;
-    report.fell_back = true;
-    if (k == TangentKind::FixedRotation) break;
+    return ok;
+  };
+  report.kind = kind;
+  assemble(kind, values);
+  if (try_factor(values)) return report;
+  report.fell_back = true;
+  if (kind != TangentKind::FixedRotation) {
+    // The exact Hessian is indefinite near instabilities (and where displacement-controlled
+    // cables hold a state that would buckle under force control). SOFA's tangent is positive
+    // semi-definite per element but converges only linearly there (rate ~0.97 measured on the
+    // Trunk); blending back towards the exact one keeps most of its curvature:
+    // K(b) = K_psd + b (K_exact - K_psd), the largest b of 1/2, 1/4, 1/8 that factorises.
+    // (Projecting each element's twist block instead was measured to be a worse
+    // approximation of J: 7.9% vs 5.3% on the Diamond.)
+    thread_local VecX exact, psd;
+    exact = values;
+    psd.resize(values.size());
+    assemble(TangentKind::FixedRotation, psd);
+    for (double b = 0.5; b >= 0.125; b *= 0.5) {
+      values = psd + b * (exact - psd);
+      if (try_factor(values)) {
+        if (std::getenv("SS_DEBUG")) std::fprintf(stderr, "blend %g\n", b);
+        report.blend = b;
+        return report;
+      }
+    }
+    values = psd;
+    report.kind = TangentKind::FixedRotation;
+    report.blend = 0.0;
+    if (try_factor(values)) return report;
   }
   throw Error(
       "the tangent stiffness is singular even with the positive semi-definite approximation: "

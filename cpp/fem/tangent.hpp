@@ -23,12 +23,14 @@ struct FactorReport {
   TangentKind kind = TangentKind::Consistent;  // the tangent that was factorised
   int factorizations = 0;
   bool fell_back = false;  // the requested tangent was indefinite
+  double blend = 1.0;      // after a fall-back: share b of the requested tangent kept
   double t_assembly = 0, t_factor = 0;
 };
 
-// Assembles K (elements + cables) of `kind` into `values` and factorises it; falls back to
-// SOFA's positive semi-definite tangent if the exact one is indefinite. Throws if even that
-// is singular (the fixed nodes do not hold the body).
+// Assembles K (elements + cables) of `kind` into `values` and factorises it; if the exact one
+// is indefinite, falls back to a blend of it with SOFA's positive semi-definite tangent, and
+// then to that tangent alone. Throws if even that is singular (the fixed nodes do not hold
+// the body).
 FactorReport factorize_tangent(const Model& model, const TangentState& state, TangentKind kind,
                                VecX& values, SparseCholesky& factor);
 
