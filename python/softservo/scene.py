@@ -17,6 +17,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from softservo import _fem
+from softservo.axes import parse_axes
 from softservo.mesh_io import MeshError, TetMesh, read_tet_mesh
 from softservo.solver_settings import SETTING_NAMES, read_solver_settings
 from softservo.toml_check import SceneError, SourceText, TableReader
@@ -24,7 +25,7 @@ from softservo.toml_check import SceneError, SourceText, TableReader
 LENGTH_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
 TOP_KEYS = (
     "length_unit", "name", "description", "mesh", "material", "gravity", "fixed", "effector",
-    "cable", "solver", "plant", "sensor", "reduction",
+    "cable", "solver", "plant", "sensor", "reduction", "control",
 )  # fmt: skip
 LAWS = ("corotational", "neohookean")
 
@@ -80,6 +81,11 @@ class Scene:
     reduction_file : pathlib.Path or None
         ``[reduction] file``: a reduced-order model (``softservo reduce``) that `load_scene`
         runs instead of the full model (docs/reduction.md).
+    control_axes : tuple of int
+        Entries of the effector vector the controllers servo (``[control] axes``); empty:
+        all of them.
+    control_allocation : str or None
+        The allocation runs use by default (``[control] allocation``: "pinv" or "qp").
     """
 
     name: str
@@ -104,6 +110,8 @@ class Scene:
     plant: dict[str, Any] = field(default_factory=dict)
     sensor: dict[str, Any] = field(default_factory=dict)
     reduction_file: Path | None = None
+    control_axes: tuple[int, ...] = ()
+    control_allocation: str | None = None
 
     @property
     def unit_scale(self) -> float:
@@ -232,6 +240,21 @@ def _read_reduction(t: TableReader | None, path: Path) -> Path | None:
     return file if file.is_absolute() else path.parent / file
 
 
+def _read_control(t: TableReader | None, n_effectors: int) -> dict[str, Any]:
+    if t is None:
+        return {}
+    t.reject_unknown(("axes", "allocation"))
+    out: dict[str, Any] = {}
+    if t.has("allocation"):
+        out["control_allocation"] = t.string("allocation", choices=("pinv", "qp"))
+    if t.has("axes"):
+        try:
+            out["control_axes"] = parse_axes(t.table["axes"], 3 * n_effectors)
+        except ValueError as err:
+            raise t.error("axes", f"[control] axes: {err}") from None
+    return out
+
+
 def parse_scene(text: str, path: Path, name: str | None = None) -> Scene:
     """Parse the text of a scene file (see `read_scene`)."""
     source = SourceText(path, text)
@@ -264,6 +287,7 @@ def parse_scene(text: str, path: Path, name: str | None = None) -> Scene:
     for key, table in (("plant", plant), ("sensor", sensor)):
         if not isinstance(table, dict):
             raise source.error(key, None, f"[{key}] must be a table")
+    effectors = _read_effectors(data.get("effector", []), source, scale)
     return Scene(
         name=name or path.stem,
         path=path,
@@ -276,12 +300,13 @@ def parse_scene(text: str, path: Path, name: str | None = None) -> Scene:
         gravity=gravity.vector("acceleration", default=[0.0, 0.0, 0.0]),
         **_read_fixed(TableReader(data["fixed"], "fixed", source), scale),
         cables=_read_cables(data.get("cable", []), source, scale),
-        effectors=_read_effectors(data.get("effector", []), source, scale),
+        effectors=effectors,
         embed_tolerance=embed_tol,
         solver=_read_solver(top.subtable("solver")),
         plant=plant,
         sensor=sensor,
         reduction_file=_read_reduction(top.subtable("reduction"), path),
+        **_read_control(top.subtable("control"), len(effectors)),
     )
 
 

@@ -1,4 +1,4 @@
-"""``softservo run``: servo the simulated robot along the paper's circle, log it and plot it.
+"""``softservo run``: servo the simulated robot along a path (the paper's circle), log and plot.
 
 Builds the model robot of SCENE and its simulated robot, runs the chosen controller for N
 steps with a progress bar, writes every step to ``--out DIR/steps.jsonl`` as it goes, then
@@ -24,12 +24,12 @@ from softservo.cli.common import (
     positive_int,
     print_json,
 )
+from softservo.cli.path_options import add_path_arguments, path_spec
 from softservo.control import CONTROLLERS, ControllerConfig
 from softservo.control.config import LOSS_MODES, MODEL_FEEDFORWARDS
 from softservo.experiments import (
     PAPER_LOSS,
     ExperimentSpec,
-    TrajectorySpec,
     parse_loss,
     run_experiment,
 )
@@ -120,14 +120,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--model-feedforward",
         choices=MODEL_FEEDFORWARDS,
-        default="none",
-        help="controller 2's feed-forward: none (paper) or robot-increment",
+        default="robot-increment",
+        help="controller 2's feed-forward: robot-increment (default: the model does not lag "
+        "the robot) or none (the paper's law)",
     )
     parser.add_argument(
         "--allocation",
         choices=ALLOCATIONS,
-        default="pinv",
-        help="pseudo-inverse (paper) or the cables-stay-taut QP",
+        default=None,
+        help="pseudo-inverse (paper) or the cables-stay-taut QP (default: the scene's, "
+        "else pinv)",
     )
     parser.add_argument(
         "--sensor",
@@ -163,14 +165,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="move every cable attachment of the simulated robot, mm (default: the scene's)",
     )
     parser.add_argument("--seed", type=non_negative_int, default=0, help="noise seed (0)")
-    parser.add_argument("--radius", type=positive_float, default=15.0, help="circle radius, mm")
-    parser.add_argument("--period", type=positive_int, default=191, help="steps per revolution")
+    add_path_arguments(parser)
     parser.add_argument(
         "--lift",
         type=float,
         default=None,
-        help="circle centre above the settled effector, mm (default: lowest "
-        "of 0, 5, 10... keeping every cable taut)",
+        help="path centre from the settled effector against gravity, mm (default: "
+        "lowest of 0, 5, 10... that passes the path check)",
     )
     parser.add_argument(
         "--settle",
@@ -222,11 +223,7 @@ def spec_from_args(args: argparse.Namespace, scene: softservo.Scene) -> Experime
     )
     if args.lift is not None and args.lift < 0:
         raise ValueError(f"--lift must be >= 0 mm, got {args.lift:g}")
-    trajectory = TrajectorySpec(
-        radius=args.radius * 1e-3,
-        period_steps=args.period,
-        lift=None if args.lift is None else args.lift * 1e-3,
-    )
+    trajectory = path_spec(args, 3 * len(scene.effectors))
     return ExperimentSpec(
         controller=args.controller,
         steps=args.steps,

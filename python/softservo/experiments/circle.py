@@ -1,174 +1,324 @@
-"""The default trajectory: the paper's circle, placed where every cable of the model stays taut.
+"""Path choice: the desired path of a run, placed where the model can follow it.
 
-The circle lies in the horizontal plane through the settled effector (cables at zero, under
-gravity) when the model can run all of it with every cable keeping a minimum tension;
-otherwise it is raised in steps of 5 mm until it can (pulling all four cables lifts the
-Diamond's effector and tightens every cable). The check drives the model itself, by the
-same pseudo-inverse law the controllers use, through points of the circle and reads its
-tensions there.
+The default is the paper's circle in the plane across gravity through the settled effector
+(cables at zero, under gravity); ``TrajectorySpec`` also gives a line, a figure-eight, a
+point or a CSV file, in any plane, around the settled effector or a given centre, on all or
+some of the effector coordinates (`softservo.control.selection`).
+
+The path is checked on the model before the run, asking only what the run's allocation can
+give: the model is driven through points of the path by that allocation. Under the
+pseudo-inverse every cable must keep ``min_tension`` (it has no other way to stay taut);
+without a given lift a path failing that is raised against gravity in steps of 5 mm
+(pulling all four cables lifts the Diamond's effector and tightens every cable). The
+taut-cable QP keeps the tensions itself, so there only the reach is checked. Either way a
+point the model cannot get to (farther than ``REACH_TOLERANCE`` after a few law iterations)
+is outside the workspace, and the error names the part of the path that is.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from softservo import FemError
-from softservo.control import Circle, PseudoInverseAllocation, SimulationPredictor, Trajectory
+from softservo.control import (
+    Circle,
+    FigureEight,
+    Line,
+    PseudoInverseAllocation,
+    SimulationPredictor,
+    Trajectory,
+    Waypoints,
+)
+from softservo.control.allocation import Allocator
 from softservo.control.predictor import ModelRobot
+from softservo.control.selection import SelectedModel, SelectedTrajectory
 from softservo.experiments.spec import TrajectorySpec
 
-#: Heights tried above the settled effector (m), lowest first.
+#: Offsets tried against gravity from the settled effector (m), lowest first.
 LIFTS = tuple(0.005 * i for i in range(7))
-#: Points of the circle checked, and law iterations per point.
+#: Points of a periodic path checked; law iterations per point on the way round.
 CHECK_POINTS = 24
 CHECK_ITERATIONS = 1
+#: Extra law iterations at a checked point before its reach is measured.
+REACH_ITERATIONS = 3
+#: A checked point farther than this from the model's effector is outside the workspace (m).
+REACH_TOLERANCE = 1e-3
+
+
+class UnreachableCircleError(ValueError):
+    """No placement of the requested path keeps every cable of the model taut (bad input)."""
+
+
+class PathOutsideWorkspaceError(UnreachableCircleError):
+    """The model cannot follow (part of) the path; the message names the part (bad input)."""
 
 
 @dataclass(frozen=True)
 class CircleChoice:
-    """The trajectory picked and why.
+    """The path picked and why (the name is the paper's circle's, the default).
 
     Attributes
     ----------
     trajectory : Trajectory
-        The approach from ``start`` to the circle, then the circle.
-    circle : Circle
-        The circle alone.
+        The approach from ``start`` to the path, then the path, on the servoed coordinates.
+    circle : Trajectory
+        The path alone, in 3-D (a `Circle` by default).
     start : numpy.ndarray
-        The settled effector (m): where the approach begins.
+        The settled effector (m, full effector vector): where the approach begins.
     lift : float
-        Centre height above ``start`` (m).
+        Offset of the centre from ``start`` against gravity (m).
     min_tension : float
-        Smallest model cable tension (N) seen on the circle at that lift.
+        Smallest model cable tension (N) seen on the path.
     max_reach_error : float
-        Largest distance (m) between a checked circle point and the model's effector there.
+        Largest distance (m) between a checked point and the model's effector there.
     tried : tuple of (float, float)
         (lift, smallest tension) of every lift checked (NaN where the model could not run
-        the circle, e.g. a cable beyond its limit).
+        the path).
+    kind : str
+        "circle", "line", "figure8", "point" or the CSV file.
+    axes : tuple of int
+        Servoed entries of the effector vector (() = all).
+    plane : str
+        The path's plane, for the record.
     """
 
     trajectory: Trajectory
-    circle: Circle
+    circle: Trajectory
     start: np.ndarray
     lift: float
     min_tension: float
     max_reach_error: float
     tried: tuple[tuple[float, float], ...]
+    kind: str = "circle"
+    axes: tuple[int, ...] = ()
+    plane: str = "xy"
+    size: float = field(default=float("nan"))
 
     def to_dict(self) -> dict:
         """JSON-ready description (mm and N)."""
         c = self.circle
-        return {
-            "kind": "circle",
-            "radius_mm": c.radius * 1e3,
-            "period_steps": c.period_steps,
-            "centre_mm": (c.centre * 1e3).tolist(),
-            "plane": "horizontal (xy)",
+        out = {
+            "kind": self.kind,
+            "radius_mm": self.size * 1e3,
+            "period_steps": getattr(c, "period_steps", None),
+            "centre_mm": (np.asarray(getattr(c, "centre", self.start)) * 1e3).tolist(),
+            "plane": self.plane,
+            "axes": list(self.axes),
             "start_mm": (self.start * 1e3).tolist(),
             "lift_mm": self.lift * 1e3,
             "model_min_tension_n": self.min_tension,
             "model_max_reach_error_mm": self.max_reach_error * 1e3,
             "tried": [{"lift_mm": a * 1e3, "min_tension_n": t} for a, t in self.tried],
         }
+        return out
+
+
+def up_direction(model: object) -> np.ndarray:
+    """Unit vector against the scene's gravity (+z without gravity or scene)."""
+    gravity = np.asarray(getattr(getattr(model, "scene", None), "gravity", np.zeros(3)), float)
+    norm = float(np.linalg.norm(gravity))
+    return -gravity / norm if norm > 0 else np.array([0.0, 0.0, 1.0])
+
+
+def default_plane(up: np.ndarray, axes: tuple[int, ...] = ()) -> str:
+    """The coordinate plane most nearly across ``up`` (xy for gravity along z), or, when only
+    some coordinates are servoed, the first one holding them (a path in a plane across them
+    would not move them)."""
+    if axes:
+        letters = {"xyz"[a % 3] for a in axes}
+        for plane in ("xy", "yz", "xz"):
+            if letters <= set(plane):
+                return plane
+    return ("yz", "xz", "xy")[int(np.argmax(np.abs(up)))]
+
+
+def make_path(spec: TrajectorySpec, centre: np.ndarray, plane: str) -> Trajectory:
+    """The 3-D path of ``spec`` around ``centre`` (m) in ``plane`` (or ``spec.normal``)."""
+    r, n = spec.radius, spec.normal
+    if spec.kind == "circle":
+        return Circle(r, spec.period_steps, centre=centre, plane=plane, normal=n)
+    if spec.kind == "figure8":
+        return FigureEight(r, spec.period_steps, centre=centre, plane=plane, normal=n)
+    if spec.kind == "line":
+        u = Circle(r, 4, centre=centre, plane=plane, normal=n).u
+        half = max(1, spec.period_steps // 2)
+        return Line(centre - r * u, centre + r * u, half, back_and_forth=True)
+    if spec.kind == "point":
+        return Line(centre, centre, 1)
+    return Waypoints.from_csv(spec.kind, unit="mm")
+
+
+def check_points(path: Trajectory, points: int = CHECK_POINTS) -> list[int]:
+    """Steps of ``path`` checked: ``points`` over one period, or every few rows of a table."""
+    period = getattr(path, "period_steps", None)
+    if isinstance(path, Line) and path.back_and_forth:
+        period = 2 * path.steps
+    if period is None:
+        period = len(path) if isinstance(path, Waypoints) else 1
+    count = min(points, period)
+    return sorted({round(i * period / count) for i in range(count)})
 
 
 def circle_tension(
     model: ModelRobot,
-    circle: Circle,
+    circle: Trajectory,
     points: int = CHECK_POINTS,
+    allocator: Allocator | None = None,
     on_point: Callable[[int, int], None] | None = None,
 ) -> tuple[float, float]:
-    """Drive the model through ``points`` points of ``circle``; smallest tension and reach error.
+    """Drive the model through points of ``circle``; smallest tension and largest reach error.
 
-    Leaves the model reset (cables at zero). Raises the model's error (e.g.
-    `softservo.InfeasibleCommandError` for a cable beyond its limit) if it cannot get there.
     ``on_point(i, n)`` is called before each of the n points (for a progress display).
+    Leaves the model reset (cables at zero). Raises the model's error (e.g.
+    `softservo.InfeasibleCommandError` for a cable beyond its limit) if it cannot get there,
+    and `PathOutsideWorkspaceError` naming the points it cannot reach.
     """
     predictor = SimulationPredictor(model, with_tension=True)
-    allocator = PseudoInverseAllocation()
+    allocator = allocator if allocator is not None else PseudoInverseAllocation()
     start = predictor.state().effector
-    first = circle.position(0)
+    steps = check_points(circle, points)
+    first = circle.position(steps[0])
     min_tension, reach = np.inf, 0.0
-    # Walk to the circle's start in ~5 mm steps, then round it.
+    # Walk to the path's start in ~5 mm steps, then along it.
     n_walk = max(1, int(np.ceil(np.linalg.norm(first - start) / 0.005)))
     walk = [start + (first - start) * (i + 1) / n_walk for i in range(n_walk)]
-    ring = [circle.position(round(i * circle.period_steps / points)) for i in range(points)]
-    for i, target in enumerate(walk + ring):
+    outside: list[tuple[int, float]] = []
+    targets = walk + [circle.position(k) for k in steps]
+    for i, target in enumerate(targets):
         if on_point is not None:
-            on_point(i, len(walk) + len(ring))
-        for _ in range(CHECK_ITERATIONS):
+            on_point(i, len(targets))
+        on_path = i >= len(walk)
+        for _ in range(CHECK_ITERATIONS + (REACH_ITERATIONS if on_path else 0)):
             predictor.advance(predictor.allocate_towards(allocator, target, 1.0).increment)
-        if i >= len(walk):
+        if on_path:
             st = predictor.state()
             assert st.tension is not None
             min_tension = min(min_tension, float(st.tension.min()))
-            reach = max(reach, float(np.linalg.norm(st.effector - target)))
+            miss = float(np.linalg.norm(st.effector - target))
+            reach = max(reach, miss)
+            if miss > REACH_TOLERANCE:
+                outside.append((steps[i - len(walk)], miss))
     model.reset()
+    if outside:
+        raise PathOutsideWorkspaceError(_outside_message(circle, steps, outside))
     return min_tension, reach
 
 
-class UnreachableCircleError(ValueError):
-    """No placement of the requested circle keeps every cable of the model taut (bad input)."""
+def _outside_message(path: Trajectory, steps: list[int], outside: list[tuple[int, float]]) -> str:
+    ks = [k for k, _ in outside]
+    worst_k, worst = max(outside, key=lambda item: item[1])
+    where = np.round(path.position(worst_k) * 1e3, 1).tolist()
+    return (
+        f"the path leaves the model's workspace: {len(ks)} of {len(steps)} checked points "
+        f"(path steps {_ranges(ks)}) stay more than {REACH_TOLERANCE * 1e3:g} mm away, worst "
+        f"{worst * 1e3:.1f} mm at step {worst_k} {where} mm; try a smaller --radius, "
+        "another --plane or --centre"
+    )
+
+
+def _ranges(ks: list[int]) -> str:
+    parts, first, last = [], ks[0], ks[0]
+    for k in ks[1:]:
+        if k - last > 20:
+            parts.append(f"{first}-{last}" if last > first else f"{first}")
+            first = k
+        last = k
+    parts.append(f"{first}-{last}" if last > first else f"{first}")
+    return ", ".join(parts)
 
 
 def default_circle(
     model: ModelRobot,
     spec: TrajectorySpec | None = None,
+    allocator: Allocator | None = None,
+    axes: tuple[int, ...] = (),
     on_progress: Callable[[str], None] | None = None,
 ) -> CircleChoice:
-    """The circle of `spec` on `model`: at the settled effector, or raised until cables stay taut.
+    """The path of `spec` on `model`, checked; without a lift, raised until it passes.
 
     Parameters
     ----------
     model : ModelRobot
-        The controller's model (reset first, and left reset).
+        The controller's model, full effector vector (reset first, and left reset).
     spec : TrajectorySpec, optional
-        Radius, period, approach; a given ``lift`` is used as is (and still checked).
+        Path kind, size, plane, centre, approach; a given ``lift`` is used as is (and still
+        checked).
+    allocator : Allocator, optional
+        The run's allocation (default the pseudo-inverse): the check uses it, and demands
+        ``spec.min_tension`` of every cable only under the pseudo-inverse.
+    axes : tuple of int
+        Servoed entries of the effector vector (() = all).
     on_progress : callable, optional
         Called with a line saying which lift and point is being tried (this can take
         minutes on a soft or heavy robot).
 
     Raises
     ------
+    PathOutsideWorkspaceError
+        When the model cannot reach part of the path (the message names it).
     UnreachableCircleError
         When no lift up to 30 mm keeps every cable at ``spec.min_tension``.
     """
     spec = spec if spec is not None else TrajectorySpec()
+    allocator = allocator if allocator is not None else PseudoInverseAllocation()
+    demand_tension = isinstance(allocator, PseudoInverseAllocation)
     model.reset()
     start = np.array(model.effector_position(), dtype=np.float64)
-    lifts = (spec.lift,) if spec.lift is not None else LIFTS
+    up = up_direction(model)
+    plane = spec.plane or default_plane(up, tuple(axes))
+    checked_model = SelectedModel(model, axes) if axes else model
+    fixed = spec.lift is not None or spec.centre is not None or spec.is_file
+    lifts = (spec.lift or 0.0,) if fixed else LIFTS
     tried = []
     problem = ""
     for lift in lifts:
-        circle = Circle(spec.radius, spec.period_steps, centre=start + np.array([0.0, 0.0, lift]))
+        centre = np.asarray(spec.centre, float) if spec.centre is not None else start + lift * up
+        path = make_path(spec, centre[:3], plane)
+        checked = SelectedTrajectory(path, axes) if axes else path
 
         def on_point(i: int, n: int, lift: float = lift) -> None:
             if on_progress is not None:
                 on_progress(f"lift {lift * 1e3:g} mm, point {i + 1} of {n}")
 
         try:
-            tension, reach = circle_tension(model, circle, on_point=on_point)
+            tension, reach = circle_tension(
+                checked_model, checked, allocator=allocator, on_point=on_point
+            )
+        except PathOutsideWorkspaceError:
+            model.reset()
+            raise
         except (FemError, ValueError) as exc:
             model.reset()
             tried.append((lift, float("nan")))
             problem = f"; at {lift * 1e3:g} mm the model cannot run it: {exc}"
-            break  # higher circles need longer pulls still
+            if fixed:
+                raise PathOutsideWorkspaceError(
+                    f"the model cannot run the {spec.kind} path: {exc}"
+                ) from None
+            break  # higher paths need longer pulls still
         tried.append((lift, tension))
-        if tension >= spec.min_tension or spec.lift is not None:
+        if not demand_tension or tension >= spec.min_tension or fixed:
+            approach_to = start[list(axes)] if axes else start
             return CircleChoice(
-                trajectory=circle.approached_from(start, spec.approach_steps),
-                circle=circle,
+                trajectory=checked.approached_from(approach_to, spec.approach_steps),
+                circle=path,
                 start=start,
                 lift=lift,
                 min_tension=tension,
                 max_reach_error=reach,
                 tried=tuple(tried),
+                kind=spec.kind,
+                axes=tuple(axes),
+                plane=plane if spec.normal is None else f"normal {list(spec.normal)}",
+                size=spec.radius,
             )
     seen = ", ".join(f"{a * 1e3:g} mm: {t:.3g} N" for a, t in tried)
+    how = "under the pseudo-inverse " if demand_tension else ""
+    hint = "; try --allocation qp" if demand_tension else ""
     raise UnreachableCircleError(
-        f"no circle of radius {spec.radius * 1e3:g} mm keeps every cable at "
-        f"{spec.min_tension:g} N (smallest tension by lift: {seen}{problem})"
+        f"no {spec.kind} of size {spec.radius * 1e3:g} mm keeps every cable at "
+        f"{spec.min_tension:g} N {how}(smallest tension by lift: {seen}{problem}){hint}"
     )

@@ -38,6 +38,7 @@ from softservo.control import (
     make_controller,
 )
 from softservo.control.predictor import ModelRobot
+from softservo.control.selection import SelectedModel, SelectedRobot
 from softservo.experiments import plant_factory
 from softservo.experiments.circle import CircleChoice, default_circle
 from softservo.experiments.guards import (
@@ -98,6 +99,10 @@ def make_allocator(kind: str, model: ModelRobot) -> Allocator:
         # The Diamond's cables are taut below zero under gravity: no lower displacement bound.
         limits = ActuatorLimits.for_robot(model, lower=-np.inf, min_tension=QP_MIN_TENSION)
         return ConstrainedAllocation(limits)
+    if kind == "qp-model":
+        # The model's input differs from the robot's by the mismatch: tautness, no limits.
+        limits = ActuatorLimits(lower=-np.inf, min_tension=QP_MIN_TENSION)
+        return ConstrainedAllocation(limits, relax_tension=True)
     raise ValueError(f"allocation must be 'pinv' or 'qp', got {kind!r}")
 
 
@@ -177,10 +182,18 @@ def _run_in_folder(
         if model is None:
             say("building the model")
             model = softservo.model_of(scene_obj)
+        allocation = spec.allocation or scene_obj.control_allocation or "pinv"
+        axes = spec.trajectory.axes
+        axes = tuple(axes if axes is not None else scene_obj.control_axes)
+        allocator = make_allocator(allocation, model)
         if trajectory is None:
-            say("choosing the circle")
+            say(f"choosing the {spec.trajectory.kind} path")
             trajectory = default_circle(
-                model, spec.trajectory, lambda text: say(f"choosing the circle: {text}")
+                model,
+                spec.trajectory,
+                allocator,
+                axes,
+                lambda text: say(f"choosing the path: {text}"),
             )
         choice = trajectory
         if plant is None:
@@ -193,13 +206,19 @@ def _run_in_folder(
         warnings: list[str] = []
         if not hardware:
             plant = plant_factory.simulated(plant)  # fail now, not at step 0, without truth
+        if choice.axes:  # servo only these coordinates (an under-actuated robot)
+            model, plant = SelectedModel(model, choice.axes), SelectedRobot(plant, choice.axes)
+        if not hardware:
             say("checking the gains against the stable bound")
             warnings = gain_warnings(spec.controller, spec.config, model, plant)
     out_console = console if console is not None else Console(stderr=True)
     for warning in warnings:
         out_console.print(f"[yellow]warning:[/] {warning}", highlight=False, soft_wrap=True)
+    # With the QP the model's own increments keep its cables taut too (an over-actuated
+    # model under the pseudo-inverse lets antagonists go slack, and its Ĵ assumes them taut).
+    model_allocator = make_allocator("qp-model", model) if allocation == "qp" else None
     controller = make_controller(
-        spec.controller, model, spec.config, make_allocator(spec.allocation, model)
+        spec.controller, model, spec.config, allocator, model_allocator=model_allocator
     )
     upper = np.asarray(getattr(model, "max_displacement", np.inf), dtype=np.float64)
     robot = LimitedRobot(plant, -upper, upper, getattr(model, "cable_names", ()))
@@ -284,7 +303,7 @@ def _run_in_folder(
         "p": spec.config.p,
         "loss_mode": spec.config.loss_mode,
         "model_feedforward": spec.config.model_feedforward,
-        "allocation": spec.allocation,
+        "allocation": allocation,
         "circle": choice.to_dict(),
         "wall_time_s": time.perf_counter() - started,
         "interrupted": interrupted,

@@ -64,24 +64,41 @@ def format_loss(loss: tuple[tuple[int, int], ...]) -> str:
     return ",".join(f"{a}:{b}" for a, b in loss) or "none"
 
 
+#: Path kinds of `TrajectorySpec` (``softservo run --path``); any other value is a CSV file.
+PATH_KINDS = ("circle", "line", "figure8", "point")
+
+
 @dataclass(frozen=True)
 class TrajectorySpec:
-    """The desired trajectory: a circle at constant speed in a horizontal plane.
+    """The desired path: a circle (the paper's), line, figure-eight, point or CSV file.
 
     Attributes
     ----------
     radius : float
-        m (the paper: 15 mm).
+        Size (m): the circle's radius, the figure-eight's half-width, the line's half-length
+        (the paper: a 15 mm circle).
     period_steps : int
-        Steps per revolution (the paper: 191).
+        Steps per revolution, eight or back-and-forth traverse (the paper: 191).
     lift : float or None
-        Height of the centre above the settled effector (m); None picks the lowest of
-        0, 5, 10, ... mm at which every model cable keeps ``min_tension`` all round
-        (`softservo.experiments.circle.default_circle`).
+        Offset of the centre from the settled effector against gravity (m); None picks the
+        lowest of 0, 5, 10, ... mm at which the path passes the check
+        (`softservo.experiments.circle.default_circle`). Ignored when ``centre`` is given.
     min_tension : float
-        Tension (N) every cable must keep on the circle for a lift to be accepted.
+        Tension (N) every cable must keep on the path under the pseudo-inverse allocation.
     approach_steps : int
-        Steps of the straight approach from the settled effector to the circle's start.
+        Steps of the straight approach from the settled effector to the path's start.
+    kind : str
+        One of `PATH_KINDS`, or the path of a CSV file of waypoints (columns x, y, z in mm,
+        one row per step; see `softservo.control.Waypoints.from_csv`), taken as is.
+    plane : {"xy", "yz", "xz"} or None
+        Plane of the path; None: the plane across gravity (xy for the Diamond).
+    normal : tuple of float or None
+        The plane's normal instead of ``plane``.
+    centre : tuple of float or None
+        The path's centre (m, world frame); None: the settled effector plus ``lift``.
+    axes : tuple of int or None
+        Entries of the effector vector servoed; None: the scene's ``[control] axes`` (all by
+        default).
     """
 
     radius: float = 0.015
@@ -89,16 +106,36 @@ class TrajectorySpec:
     lift: float | None = None
     min_tension: float = 0.1
     approach_steps: int = 20
+    kind: str = "circle"
+    plane: str | None = None
+    normal: tuple[float, float, float] | None = None
+    centre: tuple[float, float, float] | None = None
+    axes: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
         if not self.radius > 0:
             raise ValueError(f"radius must be > 0, got {self.radius:g}")
         if self.period_steps < 2:
             raise ValueError(f"period_steps must be >= 2, got {self.period_steps}")
+        if self.kind == "figure8" and self.period_steps < 4:
+            raise ValueError(f"a figure-eight needs period_steps >= 4, got {self.period_steps}")
         if self.approach_steps < 1:
             raise ValueError(f"approach_steps must be >= 1, got {self.approach_steps}")
         if self.min_tension < 0:
             raise ValueError(f"min_tension must be >= 0, got {self.min_tension:g}")
+        if self.plane is not None and self.plane not in ("xy", "yz", "xz"):
+            raise ValueError(f"plane must be xy, yz or xz, got {self.plane!r}")
+        if self.normal is not None and (
+            len(self.normal) != 3 or not any(abs(float(c)) > 0 for c in self.normal)
+        ):
+            raise ValueError(f"normal must be a non-zero 3-vector, got {self.normal!r}")
+        if self.centre is not None and len(self.centre) != 3:
+            raise ValueError(f"centre must be a 3-vector, got {self.centre!r}")
+
+    @property
+    def is_file(self) -> bool:
+        """Whether the path is a CSV file of waypoints."""
+        return self.kind not in PATH_KINDS
 
 
 @dataclass(frozen=True)
@@ -119,10 +156,11 @@ class ExperimentSpec:
         The simulated robot's sensor.
     seed : int
         Seed of the sensor noise.
-    allocation : {"pinv", "qp"}
-        Eq. (11)'s pseudo-inverse, or the QP that keeps cables taut within the scene's limits.
+    allocation : {"pinv", "qp"} or None
+        Eq. (11)'s pseudo-inverse, or the QP that keeps cables taut within the scene's limits;
+        None: the scene's ``[control] allocation`` ("pinv" unless it says otherwise).
     trajectory : TrajectorySpec
-        The circle.
+        The path (the paper's circle by default).
     settle_steps : int or None
         Metrics skip steps k < settle_steps (the start-up); None: approach + 20 steps.
     realtime_hz : float or None
@@ -138,7 +176,7 @@ class ExperimentSpec:
     loss: tuple[tuple[int, int], ...] = ()
     sensor: str = "ideal"
     seed: int = 0
-    allocation: str = "pinv"
+    allocation: str | None = None
     trajectory: TrajectorySpec = field(default_factory=TrajectorySpec)
     settle_steps: int | None = None
     realtime_hz: float | None = None
@@ -153,7 +191,7 @@ class ExperimentSpec:
             raise ValueError(f"steps must be an integer > 0, got {self.steps!r}")
         if self.sensor not in SENSORS:
             raise ValueError(f"sensor must be one of {SENSORS}, got {self.sensor!r}")
-        if self.allocation not in ALLOCATIONS:
+        if self.allocation is not None and self.allocation not in ALLOCATIONS:
             raise ValueError(f"allocation must be one of {ALLOCATIONS}, got {self.allocation!r}")
         if self.settle_steps is not None and self.settle_steps < 0:
             raise ValueError(f"settle_steps must be >= 0, got {self.settle_steps}")
