@@ -20,6 +20,7 @@ Examples
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import sys
@@ -92,7 +93,7 @@ def trunk_profile() -> list[tuple[float, float]]:
     pts = [(0.0, 0.0), (TRUNK_BASE_RADIUS, 0.0)]
     for lo, bottom, hi, core in TRUNK_GROOVES:
         pts += [(trunk_radius(lo), lo), (core, bottom), (trunk_radius(hi), hi)]
-    return pts + [(TRUNK_TIP_RADIUS, TRUNK_LENGTH), (0.0, TRUNK_LENGTH)]
+    return [*pts, (TRUNK_TIP_RADIUS, TRUNK_LENGTH), (0.0, TRUNK_LENGTH)]
 
 
 def build_trunk(gmsh) -> None:
@@ -114,7 +115,7 @@ def build_finger(gmsh) -> None:
     tip_low = occ.addPoint(x_tip, 0.0, 0.0)
     root = occ.addPoint(0.0, 0.0, 0.0)
     chain = [*top, arc_start]
-    curves = [occ.addLine(a, b) for a, b in zip(chain, chain[1:], strict=False)]
+    curves = [occ.addLine(a, b) for a, b in itertools.pairwise(chain)]
     curves.append(occ.addCircleArc(arc_start, centre, arc_end))
     curves += [occ.addLine(arc_end, tip_low), occ.addLine(tip_low, root)]
     curves.append(occ.addLine(root, top[0]))

@@ -2,6 +2,8 @@
 
 #include <chrono>
 #include <cmath>
+#include <sstream>
+#include <string>
 
 #include "fem/cable_commands.hpp"
 #include "fem/cables.hpp"
@@ -122,6 +124,22 @@ void mark_solved(Workspace& ws) {
   ws.predictor.record(ws.x, ws.lambda, ws.solved_delta_cmd);
 }
 
+// "command: cable 'a' 3 mm, cable 'b' 0 mm, ..." (displacements in mm, tensions in N).
+std::string describe_command(const Model& m, const Workspace& ws) {
+  std::ostringstream s;
+  s << "command:";
+  for (int c = 0; c < m.n_actuators(); ++c) {
+    const bool disp = ws.mode[c] == CableMode::Displacement;
+    s << (c ? ", " : " ") << "cable '" << m.cables[c].name << "' ";
+    if (disp) {
+      s << ws.delta_cmd[c] * 1e3 << " mm";
+    } else {
+      s << ws.lambda_cmd[c] << " N";
+    }
+  }
+  return s.str();
+}
+
 bool retryable(const Error& e) {
   return dynamic_cast<const ConvergenceError*>(&e) || dynamic_cast<const InvertedElementError*>(&e);
 }
@@ -209,6 +227,12 @@ const SolveStats& solve_equilibrium(const Model& m, Workspace& ws) {
     }
     try {
       solve_bisected(m, ws, ws.x_start, ws.lambda_start);
+    } catch (const ConvergenceError& e) {
+      refresh_state(m, ws);
+      // Every sub-step failed: the command is unreachable or unstable. Name it.
+      throw ConvergenceError(concat(e.what(), " (", describe_command(m, ws), ", after ",
+                                    ws.stats.bisections, " sub-steps)"),
+                             e.iteration());
     } catch (const Error&) {
       refresh_state(m, ws);
       throw;

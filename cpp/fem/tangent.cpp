@@ -1,8 +1,6 @@
 #include "fem/tangent.hpp"
 
 #include <chrono>
-#include <cstdio>
-#include <cstdlib>
 
 #include "fem/cables.hpp"
 #include "fem/elements.hpp"
@@ -53,7 +51,6 @@ FactorReport factorize_tangent(const Model& m, const TangentState& state, Tangen
     for (double b = 0.5; b >= 0.125; b *= 0.5) {
       values = psd + b * (exact - psd);
       if (try_factor(values)) {
-        if (std::getenv("SS_DEBUG")) std::fprintf(stderr, "blend %g\n", b);
         report.blend = b;
         return report;
       }

@@ -24,7 +24,7 @@ struct SolveStats {
   int iterations = 0;
   int factorizations = 0;
   int bisections = 0;
-  bool roundoff_accepted = false;   // converged at round-off level above rtol (stagnation)
+  bool roundoff_accepted = false;  // converged at round-off level above rtol (stagnation)
   double residual = 0.0;           // relative residual |r| / |f_ext| at exit
   double constraint = 0.0;         // max |delta - delta_cmd| / L0 over taut displacement cables
   bool tangent_consistent = true;  // false if the last factor used the PSD fallback

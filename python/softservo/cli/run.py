@@ -128,8 +128,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--allocation",
         choices=ALLOCATIONS,
         default=None,
-        help="pseudo-inverse (paper) or the cables-stay-taut QP (default: the scene's, "
-        "else pinv)",
+        help="pseudo-inverse (paper) or the cables-stay-taut QP (default: the scene's, else pinv)",
     )
     parser.add_argument(
         "--sensor",

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from softservo.control.predictor import _takes_fresh
+from softservo.control.predictor import FreshJacobianModel
 from softservo.control.trajectories import Trajectory
 from softservo.interface import Measurement
 
@@ -46,7 +46,7 @@ class SelectedModel:
     def __init__(self, model: Any, axes: object) -> None:
         self.base = model
         self.axes = _indices(axes, int(model.n_effector_dofs))
-        self._fresh = _takes_fresh(model.jacobian)
+        self._fresh = isinstance(model, FreshJacobianModel)
 
     def __getattr__(self, name: str) -> Any:
         # Everything but the effector views is the model's own (sizes, stats, workspace...).

@@ -124,9 +124,11 @@ def up_direction(model: object) -> np.ndarray:
 
 
 def default_plane(up: np.ndarray, axes: tuple[int, ...] = ()) -> str:
-    """The coordinate plane most nearly across ``up`` (xy for gravity along z), or, when only
-    some coordinates are servoed, the first one holding them (a path in a plane across them
-    would not move them)."""
+    """The coordinate plane for a path: most nearly across ``up`` (xy for gravity along z).
+
+    When only some coordinates are servoed, the first plane holding them instead (a path in
+    a plane across them would not move them).
+    """
     if axes:
         letters = {"xyz"[a % 3] for a in axes}
         for plane in ("xy", "yz", "xz"):
@@ -135,15 +137,26 @@ def default_plane(up: np.ndarray, axes: tuple[int, ...] = ()) -> str:
     return ("yz", "xz", "xy")[int(np.argmax(np.abs(up)))]
 
 
-def make_path(spec: TrajectorySpec, centre: np.ndarray, plane: str) -> Trajectory:
-    """The 3-D path of ``spec`` around ``centre`` (m) in ``plane`` (or ``spec.normal``)."""
+def make_path(
+    spec: TrajectorySpec, centre: np.ndarray, plane: str, axes: tuple[int, ...] = ()
+) -> Trajectory:
+    """The 3-D path of ``spec`` around ``centre`` (m) in ``plane`` (or ``spec.normal``).
+
+    A line runs along the first in-plane world axis, or along the first servoed coordinate
+    ``axes`` names when that lies in the plane.
+    """
     r, n = spec.radius, spec.normal
     if spec.kind == "circle":
         return Circle(r, spec.period_steps, centre=centre, plane=plane, normal=n)
     if spec.kind == "figure8":
         return FigureEight(r, spec.period_steps, centre=centre, plane=plane, normal=n)
     if spec.kind == "line":
-        u = Circle(r, 4, centre=centre, plane=plane, normal=n).u
+        circle = Circle(r, 4, centre=centre, plane=plane, normal=n)
+        u = circle.u
+        if axes:
+            along = np.eye(3)[axes[0] % 3]
+            if abs(float(along @ np.cross(circle.u, circle.v))) < 1e-12:
+                u = along
         half = max(1, spec.period_steps // 2)
         return Line(centre - r * u, centre + r * u, half, back_and_forth=True)
     if spec.kind == "point":
@@ -276,7 +289,7 @@ def default_circle(
     problem = ""
     for lift in lifts:
         centre = np.asarray(spec.centre, float) if spec.centre is not None else start + lift * up
-        path = make_path(spec, centre[:3], plane)
+        path = make_path(spec, centre[:3], plane, tuple(axes))
         checked = SelectedTrajectory(path, axes) if axes else path
 
         def on_point(i: int, n: int, lift: float = lift) -> None:
