@@ -7,7 +7,7 @@ meshes/README.md), never from SOFA's nodes. Coordinates are those of SOFA's scen
 - Trunk: a cone along +z (radius 13 mm at the fixed base z = 0, 5 mm at the tip z = 195)
   with ten V-shaped grooves that leave a core of 2-2.5 mm radius between its segments.
 - Finger: a 15 mm thick plate (0 <= z <= 15) cut from a profile in the xy plane: a bar
-  along -x from the fixed end x = 0 to a rounded tip at x = -103.37, with three V notches
+  along -x from the fixed end x = 0 to a rounded tip at x = -103.37, with two V notches
   in its upper (y = 15) side.
 
 Examples
@@ -24,11 +24,12 @@ import itertools
 import json
 import math
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
 import meshio
 import numpy as np
+
+from make_diamond_mesh import Variant  # size, accepted tet counts, output file
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -64,15 +65,6 @@ FINGER_UPPER = (
     (-70.69, 5.0),
     (-78.37, 15.0),
 )
-
-
-@dataclass(frozen=True)
-class Variant:
-    """A committed mesh: element size (mm), accepted tet counts, output file."""
-
-    size: float
-    tets: tuple[int, int]
-    out: str
 
 
 # Trunk: about SOFA's element count (709 nodes, 1,972 tets); Finger: finer than SOFA's

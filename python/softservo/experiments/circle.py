@@ -166,6 +166,7 @@ def make_path(
 
 def check_points(path: Trajectory, points: int = CHECK_POINTS) -> list[int]:
     """Steps of ``path`` checked: ``points`` over one period, or every few rows of a table."""
+    path = getattr(path, "base", path)  # a SelectedTrajectory: the path it selects from
     period = getattr(path, "period_steps", None)
     if isinstance(path, Line) and path.back_and_forth:
         period = 2 * path.steps
@@ -223,7 +224,7 @@ def circle_tension(
 def _outside_message(path: Trajectory, steps: list[int], outside: list[tuple[int, float]]) -> str:
     ks = [k for k, _ in outside]
     worst_k, worst = max(outside, key=lambda item: item[1])
-    where = np.round(path.position(worst_k) * 1e3, 1).tolist()
+    where = np.round(getattr(path, "base", path).position(worst_k) * 1e3, 1).tolist()
     return (
         f"the path leaves the model's workspace: {len(ks)} of {len(steps)} checked points "
         f"(path steps {_ranges(ks)}) stay more than {REACH_TOLERANCE * 1e3:g} mm away, worst "
@@ -246,9 +247,9 @@ def _ranges(ks: list[int]) -> str:
 def default_circle(
     model: ModelRobot,
     spec: TrajectorySpec | None = None,
+    on_progress: Callable[[str], None] | None = None,
     allocator: Allocator | None = None,
     axes: tuple[int, ...] = (),
-    on_progress: Callable[[str], None] | None = None,
 ) -> CircleChoice:
     """The path of `spec` on `model`, checked; without a lift, raised until it passes.
 
@@ -259,14 +260,14 @@ def default_circle(
     spec : TrajectorySpec, optional
         Path kind, size, plane, centre, approach; a given ``lift`` is used as is (and still
         checked).
+    on_progress : callable, optional
+        Called with a line saying which lift and point is being tried (this can take
+        minutes on a soft or heavy robot).
     allocator : Allocator, optional
         The run's allocation (default the pseudo-inverse): the check uses it, and demands
         ``spec.min_tension`` of every cable only under the pseudo-inverse.
     axes : tuple of int
         Servoed entries of the effector vector (() = all).
-    on_progress : callable, optional
-        Called with a line saying which lift and point is being tried (this can take
-        minutes on a soft or heavy robot).
 
     Raises
     ------
@@ -287,6 +288,7 @@ def default_circle(
     lifts = (spec.lift or 0.0,) if fixed else LIFTS
     tried = []
     problem = ""
+    outside: PathOutsideWorkspaceError | None = None
     for lift in lifts:
         centre = np.asarray(spec.centre, float) if spec.centre is not None else start + lift * up
         path = make_path(spec, centre[:3], plane, tuple(axes))
@@ -300,9 +302,13 @@ def default_circle(
             tension, reach = circle_tension(
                 checked_model, checked, allocator=allocator, on_point=on_point
             )
-        except PathOutsideWorkspaceError:
+        except PathOutsideWorkspaceError as exc:
             model.reset()
-            raise
+            if fixed or lift == lifts[-1]:
+                raise
+            outside = exc  # perhaps reachable higher up
+            tried.append((lift, float("nan")))
+            continue
         except (FemError, ValueError) as exc:
             model.reset()
             tried.append((lift, float("nan")))
@@ -328,6 +334,8 @@ def default_circle(
                 plane=plane if spec.normal is None else f"normal {list(spec.normal)}",
                 size=spec.radius,
             )
+    if outside is not None and all(np.isnan(t) for _, t in tried):
+        raise outside
     seen = ", ".join(f"{a * 1e3:g} mm: {t:.3g} N" for a, t in tried)
     how = "under the pseudo-inverse " if demand_tension else ""
     hint = "; try --allocation qp" if demand_tension else ""

@@ -191,9 +191,9 @@ def _run_in_folder(
             trajectory = default_circle(
                 model,
                 spec.trajectory,
-                allocator,
-                axes,
                 lambda text: say(f"choosing the path: {text}"),
+                allocator=allocator,
+                axes=axes,
             )
         choice = trajectory
         if plant is None:
