@@ -340,6 +340,7 @@ def default_circle(
     how = "under the pseudo-inverse " if demand_tension else ""
     hint = "; try --allocation qp" if demand_tension else ""
     raise UnreachableCircleError(
-        f"no {spec.kind} of size {spec.radius * 1e3:g} mm keeps every cable at "
+        f"no {spec.kind} of {'radius' if spec.kind == 'circle' else 'size'} "
+        f"{spec.radius * 1e3:g} mm keeps every cable at "
         f"{spec.min_tension:g} N {how}(smallest tension by lift: {seen}{problem}){hint}"
     )
