@@ -80,8 +80,15 @@ def finger_model():
 
 
 def test_finger_path_outside_its_workspace_is_named(finger_model):
+    # 30 mm below the drooping tip: the cable can only pull it up
+    rest = finger_model.effector_position()
+    below = (rest[0], rest[1] - 0.03, rest[2])
+    spec = TrajectorySpec(kind="point", centre=below)
+    with pytest.raises(PathOutsideWorkspaceError, match=r"path steps 0\) .* worst [\d.]+ mm"):
+        default_circle(finger_model, spec, axes=(1,))
+    # above it: beyond the cable's limit, named
     spec = TrajectorySpec(radius=0.06, period_steps=40, kind="line", lift=0.0)
-    with pytest.raises(PathOutsideWorkspaceError, match=r"path steps [\d, -]+.*worst"):
+    with pytest.raises(PathOutsideWorkspaceError, match=r"cable 0 'cable'.*exceeds its limit"):
         default_circle(finger_model, spec, axes=(1,))
 
 
