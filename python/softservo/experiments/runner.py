@@ -187,11 +187,12 @@ def _run_in_folder(
         axes = tuple(axes if axes is not None else scene_obj.control_axes)
         allocator = make_allocator(allocation, model)
         if trajectory is None:
-            say(f"choosing the {spec.trajectory.kind} path")
+            what = "path" if spec.trajectory.is_file else spec.trajectory.kind
+            say(f"choosing the {what}")
             trajectory = default_circle(
                 model,
                 spec.trajectory,
-                lambda text: say(f"choosing the path: {text}"),
+                lambda text: say(f"choosing the {what}: {text}"),
                 allocator=allocator,
                 axes=axes,
             )
