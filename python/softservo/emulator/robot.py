@@ -112,7 +112,7 @@ class EmulatedRobot:
             "# Written by softservo emulate: the emulated servos and marker stream.\n"
             'length_unit = "mm"\n\n[actuators]\nbackend = "dynamixel"\n'
             f'port = "{self.link.path}"\nbaudrate = 1000000\nids = [{ids}]\n'
-            "timeout_ms = 200.0  # an emulator on a busy machine answers slower than a servo\n"
+            "timeout_ms = 500.0  # an emulator on a busy machine answers slower than a servo\n"
             f"spool_radius = {self.spool_radius * 1e3!r}\n"
             f"ticks_per_turn = {self.ticks_per_turn}\n"
             f"direction = [{', '.join('1' for _ in self.cable_ids)}]\n"
