@@ -35,6 +35,15 @@ def test_grid_is_the_product_of_the_axes(tmp_path):
     assert (args.kp, args.latency, args.quiet, args.no_plots) == (1.0, 2, True, True)
 
 
+def test_run_axes_option_is_control_axes_beside_the_axes_table(tmp_path):
+    spec = read_spec(
+        write(tmp_path, 'scene = "diamond"\ncontrol_axes = "x,z"\n[axes]\nkp = [0.5, 1.0]\n')
+    )
+    assert spec.size == 2
+    assert all(p.options["control_axes"] == "x,z" for p in spec.points())
+    assert spec.points()[0].namespace(tmp_path / "run").control_axes == "x,z"
+
+
 def test_num_range_includes_both_ends(tmp_path):
     spec = read_spec(
         write(tmp_path, 'scene = "diamond"\n[axes]\nkp = {start = 0.5, stop = 1.5, num = 3}\n')

@@ -62,6 +62,8 @@ def add_path_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--axes",
+        # not "axes": a sweep spec's [axes] table holds the swept options by their dest
+        dest="control_axes",
         default=None,
         metavar="COORDS",
         help="effector coordinates servoed, e.g. y or x,z (default: the scene's; all)",
@@ -81,11 +83,11 @@ def path_spec(args: argparse.Namespace, n_dofs: int | None = None) -> Trajectory
     if args.lift is not None and args.centre is not None:
         raise ValueError("give --lift or --centre, not both")
     axes = None
-    if args.axes is not None and n_dofs is not None:
+    if args.control_axes is not None and n_dofs is not None:
         try:
-            axes = parse_axes(args.axes, n_dofs)
+            axes = parse_axes(args.control_axes, n_dofs)
         except ValueError as err:
-            raise ValueError(f"--axes {args.axes!r}: {err}") from None
+            raise ValueError(f"--axes {args.control_axes!r}: {err}") from None
     return TrajectorySpec(
         radius=args.radius * 1e-3,
         period_steps=args.period,
