@@ -49,9 +49,12 @@ def wait_for_steps(folder: Path, n: int, proc: subprocess.Popen, timeout: float 
     deadline = time.monotonic() + timeout
     path = folder / STEPS_FILE
     while time.monotonic() < deadline:
-        running = path.is_file() and not (folder / SUMMARY_FILE).exists()
-        if running and path.read_text().count("\n") >= n:
-            return
+        try:
+            running = path.is_file() and not (folder / SUMMARY_FILE).exists()
+            if running and path.read_text().count("\n") >= n:
+                return
+        except FileNotFoundError:
+            pass  # a new run is just moving the earlier run's files aside
         if proc.poll() is not None:
             raise AssertionError(f"the run ended early: {proc.communicate()}")
         time.sleep(0.05)
