@@ -1,4 +1,4 @@
-"""FEM-core benchmark (issue 2): softservo's model step against a NumPy/SciPy baseline.
+"""FEM-core benchmark (issues 2, 10): the model step against a NumPy/SciPy baseline and reduced.
 
 A model step is a new cable command (a circle in actuator space, every cable taut, each
 cable moving at most --increment per step), equilibrium to relative residual <= 1e-6, then
@@ -8,6 +8,13 @@ against a fresh factorisation, the same step in NumPy/SciPy measured in the same
 the ratio; and it times one factorisation with 1 and with 4 factor threads.
 
     .venv/bin/python benchmarks/bench_fem.py [--json] [--meshes sofa-4k,sofa-34k] [--steps N]
+
+With --reduced, each mesh also gets the full and the reduced model side by side in the same
+run (softservo.cli.bench_reduced: the full step with plain Newton and with the scene's policy
+as the controllers take it, the reduced step on the same commands, the reduced model's
+effector and J errors on them and on held-out workspace commands, offline cost, memory). The
+reduced model of a mesh is the file given by --bases KEY=FILE, else a matching file in
+--rom-cache DIR (only when given), else built in the run (--reduce-samples, timed).
 
 The shared reference meshes are looked up in $SOFTSERVO_SHARED or <repo>/../shared; a mesh
 that is not there is skipped with a note.
@@ -48,9 +55,17 @@ from softservo.bench import (
     max_increment,
     measure_policy,
     ramp_to_circle,
+    rss_bytes,
     time_steps,
 )
 from softservo.builtin import meshes_dir
+from softservo.cli.bench_reduced import compare
+from softservo.cli.bench_reduced_load import ReducedSource, load_reduced_model
+from softservo.cli.bench_reduced_table import print_comparison
+from softservo.cli.bench_steps import exact_jacobian_step
+from softservo.reduction import load_basis, scene_fingerprint
+from softservo.reduction.build import DEFAULT_MODES
+from softservo.reduction.fingerprint import mismatches
 
 # The step, the command circle, the policies (a policy whose setting this build does not
 # know is skipped with a note) and the per-step records live in softservo.bench, shared
@@ -60,6 +75,12 @@ MIN_STEPS = 10  # timed steps per run even when the time budget is spent
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("SOFTSERVO_SHARED", REPO.parent / "shared"))
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
 class Skip(Exception):
@@ -96,8 +117,60 @@ MESHES = {
     "diamond": ("built-in Diamond", lambda: _builtin(None)),
     "sofa-4k": ("SOFA Diamond, 4147 tets", lambda: _sofa(None)),
     "sofa-34k": ("SOFA Diamond, 34k tets", lambda: _sofa("diamond_34k_tet.vtu")),
+    "sofa-70k": ("SOFA Diamond, 70k tets", lambda: _sofa("diamond_70k_tet.vtu")),
     "diamond-fine": ("built-in fine Diamond", lambda: _builtin("diamond_fine.vtu")),
 }
+#: The four meshes of issue 10's benchmark (the default of --meshes).
+DEFAULT_MESHES = ("diamond", "sofa-4k", "sofa-34k", "sofa-70k")
+#: Workspace samples of a reduced model built in the run, by mesh (fewer on the fine meshes,
+#: whose full solves are slow); --reduce-samples overrides them.
+REDUCE_SAMPLES = {"diamond": 40, "sofa-4k": 40, "sofa-34k": 30, "sofa-70k": 30, "diamond-fine": 30}
+
+
+def basis_for(key: str, scene: softservo.Scene, args: argparse.Namespace) -> ReducedSource:
+    """The reduced model of a mesh: --bases, else a matching file in --rom-cache, else built."""
+    if key in args.bases:
+        return ReducedSource(file=args.bases[key])
+    if args.rom_cache is not None:
+        expected = scene_fingerprint(scene, scene.load_mesh())
+        fits = []
+        for path in sorted(args.rom_cache.glob("*.npz")):
+            try:
+                basis = load_basis(path)
+            except softservo.SceneError:
+                continue
+            if not mismatches(expected, basis.fingerprint):
+                fits.append(path)
+        if fits:  # the newest file built for this model
+            return ReducedSource(file=max(fits, key=lambda f: f.stat().st_mtime))
+    samples = args.reduce_samples or REDUCE_SAMPLES[key]
+    return ReducedSource(samples=samples, modes=args.reduce_modes)
+
+
+def reduced_comparison(
+    key: str, proto: Any, rss_growth: int | None, args: argparse.Namespace, progress: Progress
+) -> dict[str, Any]:
+    """Full and reduced side by side on one mesh (softservo.cli.bench_reduced.compare)."""
+    source = basis_for(key, proto.scene, args)
+    task = progress.add_task(f"{key}: reduced model", total=None)
+    loaded = load_reduced_model(proto.scene, source)
+    progress.update(task, description=f"{key}: full and reduced side by side")
+    cmds = commands(proto.n_actuators, args.warmup + args.steps, args.increment)
+    out = compare(
+        proto,
+        loaded,
+        cmds,
+        args.warmup,
+        held_out=args.held_out,
+        budget=args.budget,
+        min_steps=MIN_STEPS,
+        j_every=args.j_every,
+        full_rss_growth=rss_growth,
+        tick=lambda: progress.advance(task),
+        exact_step=exact_jacobian_step,
+    )
+    progress.remove_task(task)
+    return out
 
 
 def softservo_run(proto: Any, policy: str, cmds: np.ndarray, args: argparse.Namespace) -> Run:
@@ -158,11 +231,14 @@ def factor_threads(proto: Any, repeats: int) -> dict[str, Any]:
 def bench_mesh(key: str, args: argparse.Namespace, progress: Progress) -> dict[str, Any]:
     label, loader = MESHES[key]
     out: dict[str, Any] = {"key": key, "label": label, "notes": []}
+    rss0 = rss_bytes()
     try:
         proto = loader()
     except Skip as err:
         out["skipped"] = str(err)
         return out
+    rss1 = rss_bytes()
+    growth = None if rss0 is None or rss1 is None else rss1 - rss0
     out.update(n_nodes=proto.n_nodes, n_elements=proto.n_elements, n_free=proto.model.n_free)
     n = proto.n_actuators
     cmds = commands(n, args.warmup + args.steps, args.increment)
@@ -187,9 +263,16 @@ def bench_mesh(key: str, args: argparse.Namespace, progress: Progress) -> dict[s
         except BaselineError as err:
             out["notes"].append(f"scipy {policy} failed: {err}")
         progress.advance(task)
-    progress.update(task, description=f"{key}: factor threads")
-    out["factor_threads"] = factor_threads(proto, args.thread_repeats)
+    if args.thread_repeats > 0:
+        progress.update(task, description=f"{key}: factor threads")
+        out["factor_threads"] = factor_threads(proto, args.thread_repeats)
     progress.advance(task)
+    progress.remove_task(task)
+    if args.reduced:
+        try:
+            out["reduced"] = reduced_comparison(key, proto, growth, args, progress)
+        except softservo.SceneError as err:
+            out["notes"].append(f"reduced model: {err}")
     out["softservo"] = [r.summary() for r in runs]
     out["baseline"] = [r.summary() for r in baseline]
     if baseline:
@@ -214,6 +297,24 @@ def bench_mesh(key: str, args: argparse.Namespace, progress: Progress) -> dict[s
 
 
 def print_tables(result: dict[str, Any], console: Console) -> None:
+    if any(m.get("softservo") or m.get("baseline") for m in result["meshes"]):
+        print_policy_tables(result, console)
+    reduced = [(m["key"], m["reduced"]) for m in result["meshes"] if "reduced" in m]
+    if reduced:
+        print_comparison(reduced, console)
+    for m in result["meshes"]:
+        if "skipped" in m:
+            console.print(f"[yellow]{m['key']} skipped: {m['skipped']}")
+        for note in m.get("notes", []):
+            console.print(f"[yellow]{m['key']}: {note}")
+    mc = result["machine"]
+    console.print(
+        f"{mc['cpu']}, {mc['cores']} cores; load average {mc['load_average_start'][0]:.2f} at "
+        f"start, {mc['load_average_end'][0]:.2f} at end; {result.get('elapsed_s', 0):.0f} s."
+    )
+
+
+def print_policy_tables(result: dict[str, Any], console: Console) -> None:
     table = Table(title=f"Model step: softservo vs NumPy/SciPy (rtol {RTOL:g}, median)")
     for col in ("mesh", "tets", "solver", "policy"):
         table.add_column(col)
@@ -248,25 +349,35 @@ def print_tables(result: dict[str, Any], console: Console) -> None:
                 f"{t['ratio_4_over_1']:.2f}", f"{t['1']['cpu_per_wall']:.2f}",
                 f"{t['4']['cpu_per_wall']:.2f}",
             )  # fmt: skip
-    console.print(threads)
+    if threads.rows:
+        console.print(threads)
     for m in result["meshes"]:
-        if "skipped" in m:
-            console.print(f"[yellow]{m['key']} skipped: {m['skipped']}")
-        for note in m.get("notes", []):
-            console.print(f"[yellow]{m['key']}: {note}")
         if "max_effector_difference_m" in m:
             console.print(
                 f"{m['key']}: softservo and SciPy effectors agree within "
                 f"{1e9 * m['max_effector_difference_m']:.1f} nm; largest cable increment "
                 f"{m['max_increment_mm']:.3f} mm"
             )
-    mc = result["machine"]
     console.print(
-        f"{mc['cpu']}, {mc['cores']} cores; load average {mc['load_average_start'][0]:.2f} at "
-        f"start, {mc['load_average_end'][0]:.2f} at end. Phase columns are ms; 'ratio' is "
-        "softservo's rate over the faster SciPy policy on the same mesh; 'cpu ms' is the "
-        "process CPU time per step (all threads), which other processes inflate less."
+        "Phase columns are ms; 'ratio' is softservo's rate over the faster SciPy policy on the "
+        "same mesh; 'cpu ms' is the process CPU time per step (all threads), which other "
+        "processes inflate less."
     )
+
+
+def parse_bases(parser: argparse.ArgumentParser, text: str, keys: list[str]) -> dict[str, Path]:
+    """``KEY=FILE,...`` -> {mesh key: existing file} (a parser error names a bad item)."""
+    out: dict[str, Path] = {}
+    for item in (i.strip() for i in text.split(",") if i.strip()):
+        key, sep, file = item.partition("=")
+        if not sep or key not in MESHES:
+            parser.error(f"--bases: {item!r} is not KEY=FILE with KEY one of {', '.join(MESHES)}")
+        if key not in keys:
+            parser.error(f"--bases: mesh {key!r} is not in --meshes")
+        if not Path(file).is_file():
+            parser.error(f"--bases: {file} (mesh {key}) does not exist")
+        out[key] = Path(file)
+    return out
 
 
 def _wide_console() -> Console:
@@ -279,13 +390,39 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument(
-        "--meshes", default=",".join(MESHES), help=f"comma-separated, from {', '.join(MESHES)}"
+        "--meshes",
+        default=",".join(DEFAULT_MESHES),
+        help=f"comma-separated, from {', '.join(MESHES)} (default {','.join(DEFAULT_MESHES)})",
     )
     parser.add_argument(
         "--policies",
         default=",".join(POLICIES),
-        help=f"comma-separated, from {', '.join(POLICIES)}",
+        help=f"comma-separated, from {', '.join(POLICIES)}; 'none' for no policy table",
     )
+    parser.add_argument(
+        "--reduced", action="store_true", help="full and reduced side by side on every mesh"
+    )
+    parser.add_argument(
+        "--bases",
+        default="",
+        metavar="KEY=FILE,...",
+        help="reduced models to use (files from softservo reduce), by mesh key",
+    )
+    parser.add_argument(
+        "--rom-cache",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="look for a reduced model built for each mesh among DIR/*.npz (newest wins)",
+    )
+    parser.add_argument(
+        "--reduce-samples",
+        type=int,
+        default=None,
+        help=f"samples of a reduced model built in the run (default {REDUCE_SAMPLES})",
+    )
+    parser.add_argument("--reduce-modes", type=int, default=DEFAULT_MODES)
+    parser.add_argument("--held-out", type=int, default=8, help="held-out workspace commands")
     parser.add_argument("--steps", type=int, default=200, help="timed softservo steps (at most)")
     parser.add_argument("--warmup", type=int, default=25, help="untimed steps first")
     parser.add_argument("--baseline-steps", type=int, default=10, help="timed SciPy steps")
@@ -306,6 +443,17 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     keys = [k.strip() for k in args.meshes.split(",") if k.strip()]
     args.policy_list = [p.strip() for p in args.policies.split(",") if p.strip()]
+    if args.policy_list == ["none"]:
+        args.policy_list = []
+    args.bases = parse_bases(parser, args.bases, keys)
+    if args.rom_cache is not None and not args.rom_cache.is_dir():
+        parser.error(f"--rom-cache: {args.rom_cache} is not a folder")
+    if (args.bases or args.rom_cache or args.reduce_samples) and not args.reduced:
+        parser.error("--bases, --rom-cache and --reduce-samples need --reduced")
+    if args.reduce_samples is not None and args.reduce_samples < 2:
+        parser.error("--reduce-samples must be >= 2")
+    if args.reduce_modes < 1 or args.held_out < 0:
+        parser.error("--reduce-modes must be >= 1, --held-out >= 0")
     unknown = [k for k in keys if k not in MESHES] + [
         p for p in args.policy_list if p not in POLICIES
     ]
@@ -319,14 +467,16 @@ def main(argv: list[str] | None = None) -> int:
     if not 0 < args.increment <= 2 * RADIUS:
         parser.error(f"--increment must be in (0, {2 * RADIUS}] m")
     _fem.set_factor_threads(1)
+    started = time.perf_counter()
     result: dict[str, Any] = {"machine": machine(), "rtol": RTOL, "steps": args.steps}
     result.update(warmup=args.warmup, baseline_steps=args.baseline_steps, budget_s=args.budget)
     result["policies"] = {k: POLICIES[k] for k in args.policy_list}
     with Progress(console=Console(stderr=True), transient=True) as progress:
         result["meshes"] = [bench_mesh(k, args, progress) for k in keys]
     result["machine"]["load_average_end"] = list(os.getloadavg())
+    result["elapsed_s"] = time.perf_counter() - started
     if args.json:
-        print(json.dumps(result, indent=2))
+        print(json.dumps(result, indent=2, default=_jsonable))
     else:
         print_tables(result, _wide_console())
     return 0

@@ -12,8 +12,10 @@ from __future__ import annotations
 import math
 import os
 import platform
+import resource
+import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -151,6 +153,8 @@ class Run:
         Final relative residual of each step.
     effector : dict of int to numpy.ndarray
         Effector position after command k.
+    jacobian : dict of int to numpy.ndarray
+        J the step returned after timed command k.
     j_error : list of float
         ‖J − J_fresh‖_F / ‖J_fresh‖_F at the checked steps.
     """
@@ -164,12 +168,23 @@ class Run:
     factorizations: list[int] = field(default_factory=list)
     residual: list[float] = field(default_factory=list)
     effector: dict[int, np.ndarray] = field(default_factory=dict)
+    jacobian: dict[int, np.ndarray] = field(default_factory=dict)
     j_error: list[float] = field(default_factory=list)
 
     def record(self, wall: float, cpu: float, stats: Any) -> None:
-        """Append one step: its wall and CPU time (s) and the solver's stats."""
+        """Append one step: its wall and CPU time (s) and the solver's stats.
+
+        `stats` is the full model's ``SolveStats`` (phase times, iterations, factorisations,
+        residual) or the reduced model's stats dict (iterations and residual only: it has no
+        sparse factorisation and no phase timers).
+        """
         self.step.append(wall)
         self.cpu.append(cpu)
+        if isinstance(stats, Mapping):
+            self.iterations.append(int(stats["iterations"]))
+            self.factorizations.append(0)
+            self.residual.append(float(stats["residual"]))
+            return
         times = {
             "elements_assembly": stats.t_elements + stats.t_assembly,
             "factor": stats.t_factor,
@@ -271,6 +286,7 @@ def time_steps(
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
         run.record(wall, cpu, robot.stats)
         run.effector[k] = np.array(effector)
+        run.jacobian[k] = np.array(J)
         if keep is not None:
             keep.append((k, robot.node_positions().copy(), np.array(J)))
         if on_step is not None:
@@ -365,7 +381,7 @@ def measure_policy(
         Called after each warm-up step, timed step and J check.
     model_step : callable
         Makes the step to time from the run's robot (before its ramp): `stale_step`, or the
-        controllers' step of ``softservo.cli.bench.exact_jacobian_step``.
+        controllers' step of ``softservo.cli.bench_steps.exact_jacobian_step``.
 
     Returns
     -------
@@ -413,3 +429,31 @@ def machine() -> dict[str, Any]:
         "openblas_found": bool(_fem.openblas_found()),
         "load_average_start": list(os.getloadavg()),
     }
+
+
+def rss_bytes() -> int | None:
+    """Resident set size of this process now (bytes), from /proc/self/statm; None elsewhere.
+
+    Examples
+    --------
+    >>> size = rss_bytes()
+    >>> size is None or size > 0
+    True
+    """
+    try:
+        pages = int(Path("/proc/self/statm").read_text().split()[1])
+    except (OSError, IndexError, ValueError):
+        return None
+    return pages * os.sysconf("SC_PAGE_SIZE")
+
+
+def peak_rss_bytes() -> int:
+    """Largest resident set size of this process so far (bytes; ``getrusage``).
+
+    Examples
+    --------
+    >>> peak_rss_bytes() > 0
+    True
+    """
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return int(peak) * (1 if sys.platform == "darwin" else 1024)

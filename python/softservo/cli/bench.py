@@ -17,7 +17,6 @@ import sys
 import time
 from typing import Any
 
-import numpy as np
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import Progress
@@ -31,7 +30,6 @@ from softservo.bench import (
     POLICIES,
     RTOL,
     SOFA_REFERENCE_HZ,
-    ModelStep,
     PolicyUnavailable,
     commands,
     machine,
@@ -39,30 +37,19 @@ from softservo.bench import (
     measure_policy,
     stale_step,
 )
+from softservo.cli.bench_reduced_main import (
+    add_reduced_arguments,
+    check_reduced_arguments,
+    main_reduced,
+    wants_reduced,
+)
+from softservo.cli.bench_steps import exact_jacobian_step
 from softservo.cli.common import CliError, print_json
-from softservo.control.predictor import SimulationPredictor
 from softservo.solver_settings import factor_policy_choice
 
 DEFAULT_STEPS = 200  # timed steps per policy and kind of step: ~30 s on the built-in diamond
 DEFAULT_WARMUP = 25
 SOFA_NOTE = "quoted from the project brief (the paper's model loop), not measured here"
-
-
-def exact_jacobian_step(robot: Any) -> ModelStep:
-    """The step as the controllers take it: `SimulationPredictor` with its exact-Ĵ rule.
-
-    The solve's own factor only where it is one Newton update from the converged state, a
-    fresh factorisation otherwise; Ĵ, Waa and λ read once per step.
-    """
-    predictor = SimulationPredictor(robot, with_tension=True)  # resets the robot
-
-    def step(cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        predictor.command = np.array(robot.workspace.cable_command)  # wherever it was put
-        predictor.advance(cmd - predictor.command)
-        state = predictor.state()
-        return state.effector, state.jacobian
-
-    return step
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -87,12 +74,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--policies",
-        default=",".join(POLICIES),
+        default=None,
         metavar="A,B",
         help=f"comma-separated factor policies, from {', '.join(POLICIES)} (default all); "
         f"the baseline {BASELINE_POLICY} is always measured",
     )
     parser.add_argument("--threads", type=int, default=1, help="CHOLMOD factor threads (default 1)")
+    add_reduced_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
 
@@ -119,14 +107,21 @@ def _scene_name(args: argparse.Namespace) -> str:
 
 
 def check_arguments(args: argparse.Namespace) -> list[str]:
-    """Validate the options before any work; returns the policies to measure."""
+    """Validate the options before any work; returns the policies to measure.
+
+    With ``--reduced`` or ``--reduce-samples`` the policies are the baseline and the scene's
+    own (``--policies`` is refused there).
+    """
     if args.steps < 2:
         raise CliError(f"--steps must be >= 2 (a median and a p90 need steps), got {args.steps}")
     if args.warmup < 0:
         raise CliError(f"--warmup must be >= 0, got {args.warmup}")
     if args.threads < 1:
         raise CliError(f"--threads must be >= 1, got {args.threads}")
-    return parse_policies(args.policies)
+    if wants_reduced(args):
+        check_reduced_arguments(args)
+        return []
+    return parse_policies(args.policies if args.policies is not None else ",".join(POLICIES))
 
 
 def benchmark(
@@ -318,6 +313,8 @@ def main(args: argparse.Namespace) -> int:
     policies = check_arguments(args)
     started = time.perf_counter()
     scene = softservo.find_scene(_scene_name(args))
+    if wants_reduced(args):
+        return main_reduced(args, scene, started)
     info = machine()
     threads = _fem.factor_threads()
     _fem.set_factor_threads(args.threads)

@@ -1,0 +1,343 @@
+"""Full and reduced model step side by side, in one run (``softservo bench --reduced``).
+
+What ``softservo bench SCENE --reduced`` and ``benchmarks/bench_fem.py --reduced`` measure
+(docs/benchmarks.md, "Full and reduced side by side"). On the benchmark's circle of
+`softservo.bench` (every cable taut, increments <= 0.5 mm, rtol 1e-6):
+
+- the full-order step with the baseline policy, plain Newton (``every_iteration``; its J is
+  the factor of the last iteration, 0.001% off a fresh one), and with the scene's own factor
+  policy as the controllers take it (the predictor's exact-Ĵ rule), each J checked against a
+  fresh tangent;
+- the reduced step (equilibrium, effector, Waa, Wea, J in the reduced space), on the same
+  commands after the same ramp and warm-up; its effector and J are compared with the
+  baseline's at every step both timed;
+- the reduced model against fresh full solves on held-out commands spread over the whole
+  workspace (a Sobol sequence with another seed than the training one);
+- the offline cost (samples, seconds: from the basis file, or timed here when the basis is
+  built in the run) and the memory (the full factor and tangent, the reduced arrays, and the
+  growth of this process's resident set when each model was loaded).
+
+This sits in the CLI layer because it uses the reduction package and the controllers' step
+(`softservo.cli.bench_steps.exact_jacobian_step`); the circle, the timing loop and the records are
+`softservo.bench`'s.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from scipy.stats import qmc
+
+import softservo
+from softservo import _fem
+from softservo.bench import (
+    BASELINE_POLICY,
+    RTOL,
+    Run,
+    measure_policy,
+    peak_rss_bytes,
+    ramp_to_circle,
+    stale_step,
+    time_steps,
+)
+from softservo.cli.bench_reduced_load import LoadedReduced, full_memory
+from softservo.reduction import ReducedRobot
+from softservo.solver_settings import factor_policy_choice
+
+#: Seed of the held-out commands (the training uses ReduceOptions.seed, 0 by default).
+HELD_OUT_SEED = 999
+#: Issue 10's accuracy targets on commands the training never saw.
+ACCURACY_TARGETS = {"effector_median_mm": 0.1, "effector_max_mm": 0.3, "j_rel_max": 0.02}
+#: Above this many tetrahedra a mesh is one of the fine ones (34k, 70k): a lower rate target.
+FINE_MESH_ELEMENTS = 10_000
+
+Tick = Callable[[], None]
+
+
+def rate_targets(n_elements: int) -> dict[str, float | None]:
+    """Issue 10's targets for the reduced step on a mesh of `n_elements` tetrahedra.
+
+    Examples
+    --------
+    >>> rate_targets(4147)["rate_hz"], rate_targets(70334)["rate_hz"]
+    (5000.0, 2000.0)
+    """
+    fine = n_elements > FINE_MESH_ELEMENTS
+    return {
+        "rate_hz": 2000.0 if fine else 5000.0,
+        "speedup": None if fine else 20.0,
+        **ACCURACY_TARGETS,
+    }
+
+
+def held_out_commands(max_displacement: np.ndarray, n: int) -> np.ndarray:
+    """`n` commands spread over the box [0, max_displacement] (Sobol, seed `HELD_OUT_SEED`).
+
+    Examples
+    --------
+    >>> cmds = held_out_commands(np.array([0.02, 0.02]), 5)
+    >>> cmds.shape, bool(np.all((cmds >= 0) & (cmds <= 0.02)))
+    ((5, 2), True)
+    """
+    if n <= 0:
+        return np.zeros((0, len(max_displacement)))
+    sobol = qmc.Sobol(d=len(max_displacement), scramble=True, seed=HELD_OUT_SEED)
+    return sobol.random_base2(math.ceil(math.log2(max(n, 2))))[:n] * max_displacement
+
+
+def nearest_training_mm(cmds: np.ndarray, train: np.ndarray) -> float | None:
+    """Smallest distance (mm) from any of `cmds` to any training command; None if unknown."""
+    if len(cmds) == 0 or train.size == 0 or train.shape[1] != cmds.shape[1]:
+        return None
+    d = np.linalg.norm(cmds[:, None, :] - train[None, :, :], axis=2)
+    return 1e3 * float(d.min())
+
+
+def _errors(pairs: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]) -> dict:
+    """Effector (mm) and relative J errors of (effector, J, effector_ref, J_ref) pairs."""
+    eff = [np.linalg.norm(e - er) for e, _, er, _ in pairs]
+    jac = [np.linalg.norm(j - jr) / np.linalg.norm(jr) for _, j, _, jr in pairs]
+    return {
+        "commands": len(pairs),
+        "effector_median_mm": 1e3 * float(np.median(eff)),
+        "effector_max_mm": 1e3 * float(np.max(eff)),
+        "j_rel_median": float(np.median(jac)),
+        "j_rel_max": float(np.max(jac)),
+    }
+
+
+def circle_errors(run: Run, reference: Run) -> dict[str, Any] | None:
+    """`run`'s effector and J against `reference`'s at every step both timed."""
+    common = sorted(set(run.jacobian) & set(reference.jacobian))
+    if not common:
+        return None
+    return _errors(
+        [
+            (run.effector[k], run.jacobian[k], reference.effector[k], reference.jacobian[k])
+            for k in common
+        ]
+    )
+
+
+def held_out_errors(
+    full: softservo.Robot, reduced: ReducedRobot, cmds: np.ndarray, tick: Tick
+) -> dict[str, Any] | None:
+    """The reduced model against fresh full solves (plain Newton, rtol 1e-6) at `cmds`."""
+    if len(cmds) == 0:
+        return None
+    ref = full.spawn()
+    ref.workspace.factor_policy = BASELINE_POLICY
+    ref.workspace.rtol = RTOL
+    red = reduced.spawn()
+    red.state.rtol = RTOL
+    pairs, tension = [], []
+    for cmd in cmds:
+        ref.set_cable_displacement(cmd)
+        red.set_cable_displacement(cmd)
+        pairs.append(
+            (
+                np.array(red.effector_position()),
+                np.array(red.jacobian()),
+                np.array(ref.effector_position()),
+                np.array(ref.jacobian(fresh=True)),
+            )
+        )
+        tension.append(float(np.abs(red.cable_tension() - ref.cable_tension()).max()))
+        tick()
+    out = _errors(pairs)
+    out["tension_max_n"] = max(tension)
+    out["nearest_training_mm"] = nearest_training_mm(cmds, reduced.basis.train_commands)
+    return out
+
+
+def measure_reduced(
+    proto: ReducedRobot, cmds: np.ndarray, warmup: int, budget: float, min_steps: int, tick: Tick
+) -> Run:
+    """The reduced step on the circle: ramp, `warmup` untimed steps, then the timed ones."""
+    robot = proto.spawn()
+    robot.state.rtol = RTOL
+    ramp_to_circle(robot)
+    run, warm = Run("reduced", "reduced"), Run("warmup", "reduced")
+    time_steps(robot, warm, cmds[:warmup], on_step=tick)
+    time_steps(robot, run, cmds, warmup, None, budget, min_steps, tick)
+    run.effector.update(warm.effector)
+    return run
+
+
+ROW_KEYS = (
+    "steps",
+    "median_step_ms",
+    "p90_step_ms",
+    "rate_hz",
+    "median_cpu_ms",
+    "rate_cpu_hz",
+    "iterations_per_step",
+    "factorizations_per_step",
+    "residual_max",
+)
+
+
+def _row(model: str, policy: str, label: str, run: Run) -> dict[str, Any]:
+    s = run.summary()
+    row: dict[str, Any] = {"model": model, "policy": policy, "label": label}
+    row.update({k: s[k] for k in ROW_KEYS})
+    row["j_rel_error_max"] = s.get("j_rel_error_max")
+    row["j_rel_error_median"] = s.get("j_rel_error_median")
+    return row
+
+
+def compare(
+    full: softservo.Robot,
+    loaded: LoadedReduced,
+    cmds: np.ndarray,
+    warmup: int,
+    *,
+    held_out: int = 8,
+    budget: float = math.inf,
+    min_steps: int = 10,
+    j_every: int = 1,
+    full_rss_growth: int | None = None,
+    tick: Tick | None = None,
+    exact_step: Callable[[Any], Any] | None = None,
+) -> dict[str, Any]:
+    """Full (baseline and scene policy) and reduced step on the same commands; see the module.
+
+    Parameters
+    ----------
+    full : softservo.Robot
+        The full model (its state is not changed: each run has its own workspace).
+    loaded : LoadedReduced
+        The reduced model (`load_reduced_model`), built for the same scene.
+    cmds : numpy.ndarray
+        The circle's commands (`softservo.bench.commands`), the first `warmup` untimed.
+    warmup : int
+        Untimed steps after the ramp.
+    held_out : int
+        Workspace commands for the accuracy check against fresh full solves (0: none).
+    budget, min_steps : float, int
+        Each timed run stops once it has spent `budget` s and done `min_steps` steps.
+    j_every : int
+        Check the full rows' J against a fresh tangent at every `j_every`-th timed step.
+    full_rss_growth : int, optional
+        Bytes the process grew by when `full` was built (measured by the caller).
+    tick : callable, optional
+        Called after every step and check (a progress bar).
+    exact_step : callable, optional
+        The controllers' step for the scene's policy (``exact_jacobian_step``); the stale
+        step if None.
+
+    Returns
+    -------
+    dict
+        JSON-ready: ``rows`` (full baseline, full scene policy, reduced: rates, J error,
+        effector error), ``scene_policy``, ``circle`` and ``held_out`` accuracy, ``offline``,
+        ``memory``, ``targets``, ``meets``, ``notes``.
+    """
+    tick = tick if tick is not None else (lambda: None)
+    reduced = loaded.robot
+    policy, reason = factor_policy_choice(full.scene.solver)
+    notes: list[str] = []
+    runs: dict[str, Run] = {}
+    plan = [(BASELINE_POLICY, stale_step)]
+    if policy != BASELINE_POLICY:
+        plan.append((policy, exact_step if exact_step is not None else stale_step))
+    for name, step in plan:
+        try:
+            runs[name] = measure_policy(
+                full,
+                name,
+                cmds,
+                warmup,
+                budget=budget,
+                min_steps=min_steps,
+                j_every=j_every,
+                on_step=tick,
+                model_step=step,
+            )
+        except _fem.FemError as err:
+            notes.append(f"full model, {name}: failed: {err}")
+    rows = []
+    base = runs.get(BASELINE_POLICY)
+    for name, run in runs.items():
+        kind = "baseline" if name == BASELINE_POLICY else "scene's, exact Ĵ"
+        row = _row("full", name, f"full {name} ({kind})", run)
+        err = circle_errors(run, base) if base is not None and name != BASELINE_POLICY else None
+        row["effector_error_median_mm"] = None if err is None else err["effector_median_mm"]
+        row["effector_error_max_mm"] = None if err is None else err["effector_max_mm"]
+        rows.append(row)
+    red_run: Run | None = None
+    try:
+        red_run = measure_reduced(reduced, cmds, warmup, budget, min_steps, tick)
+    except _fem.FemError as err:
+        notes.append(f"reduced model: failed: {err}")
+    circle = None
+    if red_run is not None:
+        row = _row("reduced", "reduced", "reduced", red_run)
+        row["factorizations_per_step"] = None  # no sparse factorisation: r x r Cholesky
+        circle = circle_errors(red_run, base) if base is not None else None
+        if circle is not None:
+            circle["nearest_training_mm"] = nearest_training_mm(cmds, reduced.basis.train_commands)
+        row["j_rel_error_max"] = None if circle is None else circle["j_rel_max"]
+        row["j_rel_error_median"] = None if circle is None else circle["j_rel_median"]
+        row["effector_error_median_mm"] = None if circle is None else circle["effector_median_mm"]
+        row["effector_error_max_mm"] = None if circle is None else circle["effector_max_mm"]
+        for other in rows:
+            tag = "baseline" if other["policy"] == BASELINE_POLICY else "scene_policy"
+            row[f"speedup_vs_{tag}"] = row["rate_hz"] / other["rate_hz"]
+            row[f"speedup_vs_{tag}_cpu"] = row["rate_cpu_hz"] / other["rate_cpu_hz"]
+        if policy == BASELINE_POLICY and "speedup_vs_baseline" in row:  # one full row only
+            row["speedup_vs_scene_policy"] = row["speedup_vs_baseline"]
+            row["speedup_vs_scene_policy_cpu"] = row["speedup_vs_baseline_cpu"]
+        rows.append(row)
+    for other in rows:
+        if base is not None and other["model"] == "full":
+            other["rate_vs_baseline"] = other["rate_hz"] / rows[0]["rate_hz"]
+            other["rate_vs_baseline_cpu"] = other["rate_cpu_hz"] / rows[0]["rate_cpu_hz"]
+    held = None
+    try:
+        cmds_out = held_out_commands(full.max_displacement, held_out)
+        held = held_out_errors(full, reduced, cmds_out, tick)
+    except _fem.FemError as err:
+        notes.append(f"held-out commands: failed: {err}")
+    targets = rate_targets(full.n_elements)
+    out = {
+        "scene_policy": {"policy": policy, "reason": reason},
+        "baseline_policy": BASELINE_POLICY,
+        "rows": rows,
+        "circle": circle,
+        "held_out": held,
+        "offline": loaded.offline,
+        "memory": {
+            "full": full_memory(full, full_rss_growth),
+            "reduced": loaded.memory,
+            "peak_rss_mb": peak_rss_bytes() / 1e6,
+        },
+        "targets": targets,
+        "notes": notes,
+    }
+    out["meets"] = meets(out, targets)
+    return out
+
+
+def meets(result: dict[str, Any], targets: dict[str, float | None]) -> dict[str, bool | None]:
+    """Which of issue 10's targets this run met (None: not measured in it).
+
+    Accuracy on both the circle and the held-out commands; the rate by CPU time and by wall
+    time; the speed-up over the scene's full-order step (CPU time), where the issue sets one.
+    """
+    red = next((r for r in result["rows"] if r["model"] == "reduced"), None)
+    out: dict[str, bool | None] = {}
+    sets = [e for e in (result["circle"], result["held_out"]) if e is not None]
+    for key in ("effector_median_mm", "effector_max_mm", "j_rel_max"):
+        out[key] = all(e[key] <= targets[key] for e in sets) if sets else None
+    out["rate_cpu"] = None if red is None else red["rate_cpu_hz"] >= targets["rate_hz"]
+    out["rate_wall"] = None if red is None else red["rate_hz"] >= targets["rate_hz"]
+    speedup = None if red is None else red.get("speedup_vs_scene_policy_cpu")
+    if targets["speedup"] is None:
+        out["speedup_cpu"] = None
+    else:
+        out["speedup_cpu"] = None if speedup is None else speedup >= targets["speedup"]
+    return out

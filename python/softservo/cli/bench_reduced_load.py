@@ -1,0 +1,142 @@
+"""The reduced model a benchmark compares: read and checked, or built and timed; its memory.
+
+Part of ``softservo bench --reduced`` (`softservo.cli.bench_reduced`): where the basis comes
+from (`ReducedSource`), what reading or building it cost (the file's recorded offline cost,
+or the wall and CPU time measured here) and how much memory each model takes (the core's
+sizes, and the growth of this process's resident set while the model was loaded).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import softservo
+from softservo.bench import rss_bytes
+from softservo.reduction import (
+    ReducedBasis,
+    ReducedRobot,
+    ReduceOptions,
+    load_reduced,
+    reduce_scene,
+)
+from softservo.reduction.build import DEFAULT_ECSW_TOL, DEFAULT_MODES
+
+
+@dataclass(frozen=True)
+class ReducedSource:
+    """Where the reduced model comes from: a basis file, or a reduction built in the run.
+
+    Attributes
+    ----------
+    file : pathlib.Path or None
+        A ``.npz`` written by ``softservo reduce`` (checked against the scene).
+    samples : int or None
+        Build the reduction in this run with this many workspace samples (timed).
+    modes, ecsw_tol : int, float
+        Settings of a reduction built in the run.
+    """
+
+    file: Path | None = None
+    samples: int | None = None
+    modes: int = DEFAULT_MODES
+    ecsw_tol: float = DEFAULT_ECSW_TOL
+
+    def __post_init__(self) -> None:
+        if (self.file is None) == (self.samples is None):
+            raise ValueError("a reduced model needs either a basis file or a sample count")
+
+
+@dataclass
+class LoadedReduced:
+    """A reduced robot with what building or reading it cost."""
+
+    robot: ReducedRobot
+    offline: dict[str, Any]
+    memory: dict[str, Any]
+
+
+def online_bytes(basis: ReducedBasis) -> int:
+    """Bytes of the arrays the online reduced model is built from (the core copies each)."""
+    arrays = [
+        basis.element_maps,
+        basis.element_weights,
+        basis.elements,
+        basis.gravity,
+        basis.effector_rest,
+        basis.effector_map,
+    ]
+    arrays += [np.asarray(c["attach_maps"]) for c in basis.cables]
+    arrays += [np.asarray(c["attach_rest"]) for c in basis.cables]
+    return int(sum(np.asarray(a).nbytes for a in arrays))
+
+
+def load_reduced_model(
+    scene: softservo.Scene,
+    source: ReducedSource,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> LoadedReduced:
+    """Read (and check) or build the reduced model of `scene`, measuring cost and memory.
+
+    Raises
+    ------
+    SceneError
+        A missing or unreadable basis file, or one built for another mesh, material, fixed
+        set, gravity, cables or effectors (`softservo.reduction.load_reduced`).
+    """
+    rss0 = rss_bytes()
+    offline: dict[str, Any]
+    if source.file is not None:
+        path = Path(source.file)
+        robot = load_reduced(scene, path)  # refuses a basis built for another model
+        offline = {"source": "file", "file": str(path), "file_mb": path.stat().st_size / 1e6}
+    else:
+        assert source.samples is not None
+        options = ReduceOptions(
+            samples=source.samples, modes=source.modes, ecsw_tol=source.ecsw_tol
+        )
+        w0, c0 = time.perf_counter(), time.process_time()
+        robot = ReducedRobot(scene, reduce_scene(scene, options, progress))
+        offline = {
+            "source": "built in this run",
+            "file": None,
+            "file_mb": None,
+            "reduce_wall_s": time.perf_counter() - w0,
+            "reduce_cpu_s": time.process_time() - c0,
+        }
+    rss1 = rss_bytes()
+    basis = robot.basis
+    info = basis.info
+    offline.update(
+        samples=info.get("samples"),
+        samples_failed=info.get("samples_failed"),
+        sample_seconds=info.get("sample_seconds"),
+        reduce_seconds=info.get("reduce_seconds"),
+        modes=basis.modes,
+        ecsw_elements=robot.n_sampled_elements,
+        ecsw_tol=info.get("ecsw_tol"),
+        recorded=[k for k in ("samples", "reduce_seconds") if k in info],
+    )
+    memory = {
+        "online_mb": online_bytes(basis) / 1e6,
+        "reconstruction_mb": basis.basis.nbytes / 1e6,
+        "rss_growth_mb": None if rss0 is None or rss1 is None else (rss1 - rss0) / 1e6,
+    }
+    return LoadedReduced(robot, offline, memory)
+
+
+def full_memory(robot: softservo.Robot, rss_growth: int | None) -> dict[str, Any]:
+    """Memory of the full model: factor and tangent values (core's sizes), RSS growth."""
+    factor = 8 * int(robot.workspace.factor_nnz)
+    tangent = 8 * int(robot.model.K_nnz)
+    return {
+        "factor_mb": factor / 1e6,
+        "tangent_mb": tangent / 1e6,
+        "factor_and_tangent_mb": (factor + tangent) / 1e6,
+        "rss_growth_mb": None if rss_growth is None else rss_growth / 1e6,
+    }

@@ -1,0 +1,31 @@
+"""The model step as the controllers take it, for ``softservo bench``.
+
+It lives in the CLI layer because it uses the controllers' predictor, which the model-layer
+`softservo.bench` may not import.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from softservo.bench import ModelStep
+from softservo.control.predictor import SimulationPredictor
+
+
+def exact_jacobian_step(robot: Any) -> ModelStep:
+    """The step as the controllers take it: `SimulationPredictor` with its exact-Ĵ rule.
+
+    The solve's own factor only where it is one Newton update from the converged state, a
+    fresh factorisation otherwise; Ĵ, Waa and λ read once per step.
+    """
+    predictor = SimulationPredictor(robot, with_tension=True)  # resets the robot
+
+    def step(cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        predictor.command = np.array(robot.workspace.cable_command)  # wherever it was put
+        predictor.advance(cmd - predictor.command)
+        state = predictor.state()
+        return state.effector, state.jacobian
+
+    return step
