@@ -55,7 +55,6 @@ from softservo.bench import (
     max_increment,
     measure_policy,
     ramp_to_circle,
-    rss_bytes,
     time_steps,
 )
 from softservo.builtin import meshes_dir
@@ -148,7 +147,7 @@ def basis_for(key: str, scene: softservo.Scene, args: argparse.Namespace) -> Red
 
 
 def reduced_comparison(
-    key: str, proto: Any, rss_growth: int | None, args: argparse.Namespace, progress: Progress
+    key: str, proto: Any, args: argparse.Namespace, progress: Progress
 ) -> dict[str, Any]:
     """Full and reduced side by side on one mesh (softservo.cli.bench_reduced.compare)."""
     source = basis_for(key, proto.scene, args)
@@ -165,7 +164,7 @@ def reduced_comparison(
         budget=args.budget,
         min_steps=MIN_STEPS,
         j_every=args.j_every,
-        full_rss_growth=rss_growth,
+        memory_children=not args.no_memory,
         tick=lambda: progress.advance(task),
         exact_step=exact_jacobian_step,
     )
@@ -231,14 +230,11 @@ def factor_threads(proto: Any, repeats: int) -> dict[str, Any]:
 def bench_mesh(key: str, args: argparse.Namespace, progress: Progress) -> dict[str, Any]:
     label, loader = MESHES[key]
     out: dict[str, Any] = {"key": key, "label": label, "notes": []}
-    rss0 = rss_bytes()
     try:
         proto = loader()
     except Skip as err:
         out["skipped"] = str(err)
         return out
-    rss1 = rss_bytes()
-    growth = None if rss0 is None or rss1 is None else rss1 - rss0
     out.update(n_nodes=proto.n_nodes, n_elements=proto.n_elements, n_free=proto.model.n_free)
     n = proto.n_actuators
     cmds = commands(n, args.warmup + args.steps, args.increment)
@@ -270,7 +266,7 @@ def bench_mesh(key: str, args: argparse.Namespace, progress: Progress) -> dict[s
     progress.remove_task(task)
     if args.reduced:
         try:
-            out["reduced"] = reduced_comparison(key, proto, growth, args, progress)
+            out["reduced"] = reduced_comparison(key, proto, args, progress)
         except softservo.SceneError as err:
             out["notes"].append(f"reduced model: {err}")
     out["softservo"] = [r.summary() for r in runs]
@@ -423,6 +419,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--reduce-modes", type=int, default=DEFAULT_MODES)
     parser.add_argument("--held-out", type=int, default=8, help="held-out workspace commands")
+    parser.add_argument(
+        "--no-memory", action="store_true", help="no resident-set children (core sizes only)"
+    )
     parser.add_argument("--steps", type=int, default=200, help="timed softservo steps (at most)")
     parser.add_argument("--warmup", type=int, default=25, help="untimed steps first")
     parser.add_argument("--baseline-steps", type=int, default=10, help="timed SciPy steps")

@@ -244,6 +244,13 @@ def test_reduced_offline_cost_memory_and_targets(reduced_summary, tiny_basis):
     assert 0 < mem["reduced"]["online_mb"] < mem["full"]["factor_and_tangent_mb"]
     assert mem["reduced"]["reconstruction_mb"] > 0
     assert mem["peak_rss_mb"] > 0
+    # Measured in a child process per model: the full model holds at least its factor and
+    # tangent values, the reduced one at least its arrays, and less than the full one.
+    assert not [n for n in reduced_summary["notes"] if n.startswith("memory")]
+    assert mem["full"]["resident_mb"] >= mem["full"]["factor_and_tangent_mb"]
+    assert mem["reduced"]["resident_mb"] < mem["full"]["resident_mb"]
+    for kind in ("full", "reduced"):
+        assert mem[kind]["peak_mb"] >= mem[kind]["resident_mb"] > 0
     targets, meets = reduced_summary["targets"], reduced_summary["meets"]
     assert targets["rate_hz"] == 5000.0 and targets["speedup"] == 20.0
     red = reduced_summary["rows"][2]
@@ -265,7 +272,7 @@ def test_reduced_table(reduced_summary):
 
 def test_reduced_built_in_the_run_is_timed(capsys):
     argv = ["bench", "--json", "--reduce-samples", "4", "--reduce-modes", "4", "--steps", "2",
-            "--warmup", "0", "--held-out", "0"]  # fmt: skip
+            "--warmup", "0", "--held-out", "0", "--no-memory"]  # fmt: skip
     assert main(argv) == 0
     s = json.loads(capsys.readouterr().out)
     off = s["offline"]
@@ -273,6 +280,8 @@ def test_reduced_built_in_the_run_is_timed(capsys):
     assert off["samples"] == 4 and off["modes"] == 4
     assert off["reduce_wall_s"] >= off["reduce_seconds"] > 0 and off["reduce_cpu_s"] > 0
     assert s["held_out"] is None and s["rows"][-1]["model"] == "reduced"
+    assert "resident_mb" not in s["memory"]["full"]  # --no-memory: the core's sizes only
+    assert s["memory"]["full"]["factor_mb"] > 0
 
 
 def test_reduced_from_the_scenes_reduction_table(tiny_basis, tmp_path, capsys):
@@ -282,7 +291,7 @@ def test_reduced_from_the_scenes_reduction_table(tiny_basis, tmp_path, capsys):
     scene.write_text(text.replace('file = "diamond.vtu"', f'file = "{mesh}"')
                      + f'\n[reduction]\nfile = "{tiny_basis.as_posix()}"\n')  # fmt: skip
     argv = ["bench", str(scene), "--json", "--reduced", "--steps", "2", "--warmup", "0",
-            "--held-out", "0"]  # fmt: skip
+            "--held-out", "0", "--no-memory"]  # fmt: skip
     assert main(argv) == 0
     s = json.loads(capsys.readouterr().out)
     assert s["offline"]["file"] == str(tiny_basis)

@@ -25,7 +25,9 @@ This sits in the CLI layer because it uses the reduction package and the control
 from __future__ import annotations
 
 import math
+import tempfile
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -43,6 +45,7 @@ from softservo.bench import (
     stale_step,
     time_steps,
 )
+from softservo.cli.bench_memory import measure_in_child
 from softservo.cli.bench_reduced_load import LoadedReduced, full_memory
 from softservo.reduction import ReducedRobot
 from softservo.solver_settings import factor_policy_choice
@@ -199,7 +202,7 @@ def compare(
     budget: float = math.inf,
     min_steps: int = 10,
     j_every: int = 1,
-    full_rss_growth: int | None = None,
+    memory_children: bool = True,
     tick: Tick | None = None,
     exact_step: Callable[[Any], Any] | None = None,
 ) -> dict[str, Any]:
@@ -221,8 +224,9 @@ def compare(
         Each timed run stops once it has spent `budget` s and done `min_steps` steps.
     j_every : int
         Check the full rows' J against a fresh tangent at every `j_every`-th timed step.
-    full_rss_growth : int, optional
-        Bytes the process grew by when `full` was built (measured by the caller).
+    memory_children : bool
+        Measure each model's resident set in a child process of its own
+        (`softservo.cli.bench_memory`; a few seconds, more on the fine meshes).
     tick : callable, optional
         Called after every step and check (a progress bar).
     exact_step : callable, optional
@@ -311,15 +315,33 @@ def compare(
         "held_out": held,
         "offline": loaded.offline,
         "memory": {
-            "full": full_memory(full, full_rss_growth),
-            "reduced": loaded.memory,
+            "full": full_memory(full),
+            "reduced": dict(loaded.memory),
             "peak_rss_mb": peak_rss_bytes() / 1e6,
         },
         "targets": targets,
         "notes": notes,
     }
+    if memory_children:
+        measure_memory(full.scene, reduced, out["memory"], notes)
     out["meets"] = meets(out, targets)
     return out
+
+
+def measure_memory(
+    scene: softservo.Scene, reduced: ReducedRobot, memory: dict[str, Any], notes: list[str]
+) -> None:
+    """Add each model's measured resident set (a child process each) to `memory`."""
+    with tempfile.TemporaryDirectory() as tmp:
+        # A basis built in this run has no file yet: the child reads a copy.
+        basis_file = reduced.basis.save(Path(tmp) / "basis.npz")
+        for kind, file in (("full", None), ("reduced", basis_file)):
+            got = measure_in_child(kind, scene, file)
+            if "error" in got:
+                notes.append(f"memory of the {kind} model: {got['error']}")
+                continue
+            memory[kind]["resident_mb"] = got["resident_mb"]
+            memory[kind]["peak_mb"] = got["peak_mb"]
 
 
 def meets(result: dict[str, Any], targets: dict[str, float | None]) -> dict[str, bool | None]:

@@ -2,8 +2,8 @@
 
 Part of ``softservo bench --reduced`` (`softservo.cli.bench_reduced`): where the basis comes
 from (`ReducedSource`), what reading or building it cost (the file's recorded offline cost,
-or the wall and CPU time measured here) and how much memory each model takes (the core's
-sizes, and the growth of this process's resident set while the model was loaded).
+or the wall and CPU time measured here) and the sizes of both models by their arrays (their
+resident sets are measured in child processes: `softservo.cli.bench_memory`).
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ from typing import Any
 import numpy as np
 
 import softservo
-from softservo.bench import rss_bytes
 from softservo.reduction import (
     ReducedBasis,
     ReducedRobot,
@@ -81,7 +80,7 @@ def load_reduced_model(
     source: ReducedSource,
     progress: Callable[[str, int, int], None] | None = None,
 ) -> LoadedReduced:
-    """Read (and check) or build the reduced model of `scene`, measuring cost and memory.
+    """Read (and check) or build the reduced model of `scene`, with its cost and its sizes.
 
     Raises
     ------
@@ -89,7 +88,6 @@ def load_reduced_model(
         A missing or unreadable basis file, or one built for another mesh, material, fixed
         set, gravity, cables or effectors (`softservo.reduction.load_reduced`).
     """
-    rss0 = rss_bytes()
     offline: dict[str, Any]
     if source.file is not None:
         path = Path(source.file)
@@ -109,7 +107,6 @@ def load_reduced_model(
             "reduce_wall_s": time.perf_counter() - w0,
             "reduce_cpu_s": time.process_time() - c0,
         }
-    rss1 = rss_bytes()
     basis = robot.basis
     info = basis.info
     offline.update(
@@ -125,18 +122,16 @@ def load_reduced_model(
     memory = {
         "online_mb": online_bytes(basis) / 1e6,
         "reconstruction_mb": basis.basis.nbytes / 1e6,
-        "rss_growth_mb": None if rss0 is None or rss1 is None else (rss1 - rss0) / 1e6,
     }
     return LoadedReduced(robot, offline, memory)
 
 
-def full_memory(robot: softservo.Robot, rss_growth: int | None) -> dict[str, Any]:
-    """Memory of the full model: factor and tangent values (core's sizes), RSS growth."""
+def full_memory(robot: softservo.Robot) -> dict[str, Any]:
+    """Memory of the full model by the core's sizes: factor and tangent values."""
     factor = 8 * int(robot.workspace.factor_nnz)
     tangent = 8 * int(robot.model.K_nnz)
     return {
         "factor_mb": factor / 1e6,
         "tangent_mb": tangent / 1e6,
         "factor_and_tangent_mb": (factor + tangent) / 1e6,
-        "rss_growth_mb": None if rss_growth is None else rss_growth / 1e6,
     }

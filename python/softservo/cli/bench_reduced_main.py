@@ -18,7 +18,7 @@ from rich.progress import Progress
 
 import softservo
 from softservo import _fem
-from softservo.bench import BASELINE_POLICY, RTOL, commands, machine, max_increment, rss_bytes
+from softservo.bench import BASELINE_POLICY, RTOL, commands, machine, max_increment
 from softservo.cli.bench_reduced import compare
 from softservo.cli.bench_reduced_load import ReducedSource, load_reduced_model
 from softservo.cli.bench_reduced_table import print_comparison
@@ -68,6 +68,12 @@ def add_reduced_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="workspace commands the reduced model is checked on against fresh full solves "
         f"(default {DEFAULT_HELD_OUT})",
+    )
+    reduced.add_argument(
+        "--no-memory",
+        action="store_true",
+        help="do not measure each model's resident set in a child process (the core's sizes "
+        "are still reported)",
     )
 
 
@@ -128,10 +134,7 @@ def main_reduced(args: argparse.Namespace, scene: softservo.Scene, started: floa
                 progress.update(stage[name], completed=done)
 
             loaded = load_reduced_model(scene, source, report)
-            rss0 = rss_bytes()
             robot = softservo.Robot(scene)
-            rss1 = rss_bytes()
-            growth = None if rss0 is None or rss1 is None else rss1 - rss0
             cmds = commands(robot.n_actuators, args.warmup + args.steps)
             # Ticks: per full row warm-up, timed steps and J checks; the reduced row; held-out.
             total = 2 * (args.warmup + 2 * args.steps) + args.warmup + args.steps + args.held_out
@@ -142,7 +145,7 @@ def main_reduced(args: argparse.Namespace, scene: softservo.Scene, started: floa
                 cmds,
                 args.warmup,
                 held_out=args.held_out,
-                full_rss_growth=growth,
+                memory_children=not args.no_memory,
                 tick=lambda: progress.advance(task),
                 exact_step=exact_jacobian_step,
             )

@@ -129,8 +129,8 @@ def _print_cost(items: list[tuple[str, dict[str, Any]]], console: Console) -> No
         "timed here s (cpu)",
         "reduced arrays MB",
         "full factor + K MB",
-        "RSS growth MB full / reduced",
-        "peak RSS MB",
+        "resident MB full / reduced",
+        "peak MB full / reduced",
     ):
         table.add_column(col, justify="right")
     for label, res in items:
@@ -151,9 +151,10 @@ def _print_cost(items: list[tuple[str, dict[str, Any]]], console: Console) -> No
             here,
             f"{mem['reduced']['online_mb']:.2f}",
             f"{mem['full']['factor_and_tangent_mb']:.1f}",
-            f"{_num(mem['full']['rss_growth_mb'], '.1f')} / "
-            f"{_num(mem['reduced']['rss_growth_mb'], '.1f')}",
-            f"{mem['peak_rss_mb']:.0f}",
+            f"{_num(mem['full'].get('resident_mb'), '.1f')} / "
+            f"{_num(mem['reduced'].get('resident_mb'), '.1f')}",
+            f"{_num(mem['full'].get('peak_mb'), '.1f')} / "
+            f"{_num(mem['reduced'].get('peak_mb'), '.1f')}",
         )
     console.print(table)
 
