@@ -43,6 +43,7 @@ from softservo.bench import RTOL, commands, machine, ramp_to_circle
 from softservo.reduction import ReduceOptions, load_basis, reduce_scene, scene_fingerprint
 from softservo.reduction.fingerprint import mismatches
 from softservo.reduction.robot import ReducedRobot
+from softservo.reduction.sampling import nearest_neighbour_path
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("SOFTSERVO_SHARED", REPO.parent / "shared"))
@@ -74,14 +75,26 @@ def reduced_model(key: str, scene: softservo.Scene, args: argparse.Namespace) ->
     """The reduced basis: from the cache when it fits this scene and settings, else built now."""
     cache = Path(args.cache) / f"{key}.npz"
     samples = args.samples or SAMPLES[key]
-    options = ReduceOptions(samples=samples, modes=args.modes, ecsw_tol=args.ecsw_tol)
+    options = ReduceOptions(
+        samples=samples,
+        modes=args.modes,
+        ecsw_tol=args.ecsw_tol,
+        ecsw_tangent_states=args.ecsw_tangent_states,
+    )
     if cache.is_file() and not args.rebuild:
         basis = load_basis(cache)
         fits = not mismatches(scene_fingerprint(scene, scene.load_mesh()), basis.fingerprint)
-        same = (basis.info.get("samples"), basis.info.get("modes"), basis.info.get("ecsw_tol")) == (
-            samples - basis.info.get("samples_failed", 0),
+        info = basis.info
+        same = (
+            info.get("samples"),
+            info.get("modes"),
+            info.get("ecsw_tol"),
+            info.get("ecsw_tangent_states", 0),
+        ) == (
+            samples - info.get("samples_failed", 0),
             args.modes,
             args.ecsw_tol,
+            args.ecsw_tangent_states,
         )
         if fits and same:
             return basis, {"offline": "cached", "file": str(cache)}
@@ -96,7 +109,7 @@ def reduced_model(key: str, scene: softservo.Scene, args: argparse.Namespace) ->
 def time_model(robot: Any, cmds: np.ndarray, warmup: int) -> dict[str, Any]:
     """Median wall/CPU model step over ``cmds[warmup:]`` (after a ramp to the circle)."""
     ramp_to_circle(robot)
-    wall, cpu, eff, jac = [], [], [], []
+    wall, cpu, eff, jac, tangents = [], [], [], [], []
     for k, cmd in enumerate(cmds):
         w0, c0 = time.perf_counter(), time.process_time()
         robot.set_cable_displacement(cmd)
@@ -107,9 +120,12 @@ def time_model(robot: Any, cmds: np.ndarray, warmup: int) -> dict[str, Any]:
         if k >= warmup:
             wall.append(w)
             cpu.append(c)
+            if isinstance(robot, ReducedRobot):
+                tangents.append(robot.stats["tangent_evaluations"])
         eff.append(np.array(e))
         jac.append(np.array(j))
     return {
+        "tangents_per_step": float(np.mean(tangents)) if tangents else None,
         "median_step_us": 1e6 * float(np.median(wall)),
         "p90_step_us": 1e6 * float(np.percentile(wall, 90)),
         "rate_hz": float(1.0 / np.median(wall)),
@@ -138,6 +154,46 @@ def reference(scene: softservo.Scene, cmds: np.ndarray, ramp: bool) -> list[tupl
             )
         )
     return out
+
+
+def held_out_commands(n_cables: int, limits: np.ndarray, n: int) -> np.ndarray:
+    """`n` commands over the whole box (a Sobol sequence other than the training one).
+
+    Visited along a nearest-neighbour path from zero, so each full reference solve starts near
+    its solution.
+    """
+    points = qmc.Sobol(d=n_cables, scramble=True, seed=HELD_OUT_SEED).random_base2(
+        int(np.ceil(np.log2(max(n, 2))))
+    )[:n]
+    return nearest_neighbour_path(np.vstack([np.zeros(n_cables), points * limits]))[1:]
+
+
+def held_out_reference(
+    key: str, scene: softservo.Scene, n: int, cache: Path
+) -> tuple[np.ndarray, list[tuple], str]:
+    """Held-out commands and their full-model reference, from the cache when it fits the scene."""
+    file = cache / f"held-{key}-{n}.npz"
+    stamp = json.dumps(scene_fingerprint(scene, scene.load_mesh()), sort_keys=True)
+    if file.is_file():
+        with np.load(file, allow_pickle=False) as z:
+            if "fingerprint" in z.files and str(z["fingerprint"]) == stamp:
+                ref = list(zip(z["effectors"], z["jacobians"], z["tensions"], strict=True))
+                return z["commands"], ref, f"cached {file}"
+    robot = softservo.Robot(scene)
+    cmds = held_out_commands(robot.n_actuators, robot.max_displacement, n)
+    t0 = time.perf_counter()
+    ref = reference(scene, cmds, ramp=False)
+    cache.mkdir(parents=True, exist_ok=True)
+    np.savez(
+        file,
+        commands=cmds,
+        effectors=np.array([r[0] for r in ref]),
+        jacobians=np.array([r[1] for r in ref]),
+        tensions=np.array([r[2] for r in ref]),
+        fingerprint=np.array(stamp),
+        seconds=time.perf_counter() - t0,
+    )
+    return cmds, ref, f"solved in this run ({time.perf_counter() - t0:.0f} s), saved to {file}"
 
 
 def errors(robot: ReducedRobot, cmds: np.ndarray, ref: list[tuple], ramp: bool) -> dict[str, float]:
@@ -214,14 +270,15 @@ def bench_mesh(key: str, args: argparse.Namespace, console: Console) -> dict[str
     # Along the circle: the reduced robot's own steps against fresh full solves there.
     circle_ref = reference(scene, cmds, ramp=True)
     circle = errors(reduced, cmds, circle_ref, ramp=True)
-    held = (
-        qmc.Sobol(d=full.n_actuators, scramble=True, seed=HELD_OUT_SEED).random_base2(
-            int(np.ceil(np.log2(max(args.held_out, 2))))
-        )[: args.held_out]
-        * full.max_displacement
-    )
-    held_ref = reference(scene, held, ramp=False)
+    held, held_ref, held_source = held_out_reference(key, scene, args.held_out, Path(args.cache))
+    console.print(f"  held-out reference: {held_source}")
     held_err = errors(reduced, held, held_ref, ramp=False)
+    # The reduced model with the converged state's own tangent for Waa, Wea, J (no reuse).
+    exact = ReducedRobot(scene, basis)
+    exact.state.rtol = RTOL
+    exact.state.tangent_reuse = 0.0
+    t_exact = time_model(exact, cmds, args.warmup)
+    held_exact = errors(exact, held, held_ref, ramp=False)
     # The full model's own J error (every_step with fresh=False) against the fresh reference.
     full_j = [
         np.linalg.norm(j - r[1]) / np.linalg.norm(r[1])
@@ -240,6 +297,11 @@ def bench_mesh(key: str, args: argparse.Namespace, console: Console) -> dict[str
         "reduced": {k: v for k, v in t_red.items() if k not in ("effectors", "jacobians")},
         "ratio_wall": t_full["median_step_us"] / t_red["median_step_us"],
         "ratio_cpu": t_full["median_cpu_us"] / t_red["median_cpu_us"],
+        "reduced_exact_tangent": {
+            k: v for k, v in t_exact.items() if k not in ("effectors", "jacobians")
+        },
+        "held_out_errors_exact_tangent": held_exact,
+        "held_out_source": held_source,
         "full_j_rel_max_vs_fresh": float(np.max(full_j)),
         "circle_errors": circle,
         "held_out_errors": held_err,
@@ -262,6 +324,9 @@ def print_tables(results: list[dict[str, Any]], console: Console) -> None:
         "tets",
         "full Hz",
         "reduced Hz",
+        "reduced CPU Hz",
+        "exact-tangent CPU Hz",
+        "tangents/step",
         "target",
         "ratio",
         "cpu ratio",
@@ -278,6 +343,10 @@ def print_tables(results: list[dict[str, Any]], console: Console) -> None:
             str(r["n_elements"]),
             f"{r['full']['rate_hz']:.0f}",
             f"{r['reduced']['rate_hz']:.0f}",
+            f"{r['reduced']['rate_cpu_hz']:.0f}",
+            f"{r['reduced_exact_tangent']['rate_cpu_hz']:.0f}",
+            f"{r['reduced']['tangents_per_step']:.2f} / "
+            f"{r['reduced_exact_tangent']['tangents_per_step']:.2f}",
             f"{r['target_hz']:.0f}",
             f"{r['ratio_wall']:.0f}x",
             f"{r['ratio_cpu']:.0f}x",
@@ -300,7 +369,12 @@ def print_tables(results: list[dict[str, Any]], console: Console) -> None:
     for r in results:
         if "skipped" in r:
             continue
-        for where, e in (("circle", r["circle_errors"]), ("held-out", r["held_out_errors"])):
+        rows = (
+            ("circle", r["circle_errors"]),
+            ("held-out", r["held_out_errors"]),
+            ("held-out, exact tangent", r["held_out_errors_exact_tangent"]),
+        )
+        for where, e in rows:
             a.add_row(
                 r["label"],
                 where,
@@ -358,10 +432,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps-fine", type=int, default=60, help="timed steps, 34k and 70k meshes")
     p.add_argument("--warmup", type=int, default=10)
     p.add_argument("--checks", type=int, default=40, help="reference solves along the circle")
-    p.add_argument("--held-out", type=int, default=16, help="held-out workspace commands")
+    p.add_argument("--held-out", type=int, default=100, help="held-out workspace commands")
     p.add_argument("--samples", type=int, default=None, help="offline samples (default per mesh)")
     p.add_argument("--modes", type=int, default=ReduceOptions().modes)
     p.add_argument("--ecsw-tol", type=float, default=ReduceOptions().ecsw_tol)
+    p.add_argument("--ecsw-tangent-states", type=int, default=ReduceOptions().ecsw_tangent_states)
     p.add_argument("--cache", default=str(REPO / "runs" / "bench_reduction"), help="reduced models")
     p.add_argument("--rebuild", action="store_true", help="build every reduced model in this run")
     p.add_argument("--closed-loop", action="store_true", help="closed loop on the built-in Diamond")

@@ -34,14 +34,8 @@ std::shared_ptr<fem::ReducedModel> make_model(const Array& element_maps, const A
   s.n_elements = static_cast<int>(maps.shape[0]);
   s.modes = static_cast<int>(maps.shape[2]);
   const long r = s.modes;
-  // (n, 9, r) row-major -> A_e as a column-major 9 x r block per element.
-  s.element_maps.resize(9, r * s.n_elements);
-  const double* src = element_maps.data();
-  for (long e = 0; e < s.n_elements; ++e) {
-    for (long i = 0; i < 9; ++i) {
-      for (long j = 0; j < r; ++j) s.element_maps(i, e * r + j) = src[(e * 9 + i) * r + j];
-    }
-  }
+  // (n, 9, r) row-major is A_e^T as a column-major r x 9 block per element: the same memory.
+  s.element_maps = Eigen::Map<const fem::MatX>(element_maps.data(), r, 9L * s.n_elements);
   s.element_weights = to_vector(weights, s.n_elements, "element weights");
   const auto ids = element_ids.request();
   if (ids.ndim != 1 || ids.shape[0] != s.n_elements) {
@@ -82,6 +76,8 @@ py::dict stats_dict(const fem::ReducedStats& s) {
   d["residual"] = s.residual;
   d["constraint"] = s.constraint;
   d["tangent_consistent"] = s.tangent_consistent;
+  d["force_evaluations"] = s.force_evaluations;
+  d["tangent_evaluations"] = s.tangent_evaluations;
   return d;
 }
 
@@ -120,6 +116,14 @@ tensions, and Waa, Wea, J at the last equilibrium.)doc")
             if (v < 1) throw fem::InputError("max_iterations must be >= 1");
             st.settings.max_iterations = v;
           })
+      .def_property(
+          "tangent_reuse", [](const fem::ReducedState& st) { return st.settings.tangent_reuse; },
+          [](fem::ReducedState& st, double v) {
+            if (!(v >= 0 && v < 1)) throw fem::InputError("tangent_reuse must be in [0, 1)");
+            st.settings.tangent_reuse = v;
+          },
+          "Waa, Wea, J reuse the last Newton iterate's tangent when the final correction is at "
+          "most this fraction of |q| (0: always the converged state's tangent).")
       .def(
           "reset", [](fem::ReducedState& st) { fem::reduced_reset(*st.model, st); }, Release(),
           "Rest shape, zero commands and tensions (no solve).")

@@ -17,69 +17,109 @@ void check_finite(const MatX& a, const std::string& what) {
   if (!a.allFinite()) throw InputError("reduced model: " + what + " must be finite");
 }
 
-// Forces (and, with `tangent`, the elastic tangent) of the sampled elements at q. Returns the
-// first inverted element (det F <= 0), or -1.
-//
-// The tangent is K_const + sum_e Z_e^T c_e Z_e with Z_e = g_e^T A_e (4 x r: the projections of
-// vec R and vec R[e_k]x) and c_e = w_e V_e diag(lambda, D_e). Z and c Z are stacked as
-// (4 m x r) columns, so each entry of K is one contiguous dot product; only the lower
-// triangle is formed (what the Cholesky factorisation reads). Every product here has a
-// fixed inner size or is a dot product: none goes through Eigen's OpenMP-parallel GEMM,
-// which stalls for milliseconds on a loaded machine.
-int evaluate_elements(const ReducedModel& m, ReducedState& st, const VecX& q, bool tangent,
-                      TangentKind kind) {
-  const int r = m.modes;
-  st.f_int.setZero(r);
-  Vec9 vec_identity;
-  vec_identity << 1, 0, 0, 0, 1, 0, 0, 0, 1;
-  Mat3 twist[3];
-  for (int k = 0; k < 3; ++k) twist[k] = cross_matrix(Vec3::Unit(k));
+// Rows [i, i + 4) of A_e^T: a 4 x 9 block of the padded maps (column stride padded_modes).
+using MapBlock =
+    Eigen::Map<const Eigen::Matrix<double, 4, 9>, Eigen::Unaligned, Eigen::OuterStride<>>;
+
+const double* element_base(const ReducedModel& m, int e) {
+  return m.element_maps.data() + static_cast<Eigen::Index>(e) * 9 * m.padded_modes;
+}
+
+MapBlock map_block(const ReducedModel& m, const double* base, int i) {
+  return MapBlock(base + i, 4, 9, Eigen::OuterStride<>(m.padded_modes));
+}
+
+// vec F - vec I = A_e q of sampled element e for the padded q.
+Vec9 element_strain(const ReducedModel& m, int e, const VecX& qp) {
+  const double* base = element_base(m, e);
+  Eigen::Matrix<double, 4, 9> acc = Eigen::Matrix<double, 4, 9>::Zero();
+  for (int i = 0; i < m.padded_modes; i += 4) {
+    const Vec4 qb = qp.segment<4>(i);
+    const MapBlock B = map_block(m, base, i);
+    for (int k = 0; k < 9; ++k) acc.col(k) += B.col(k).cwiseProduct(qb);
+  }
+  return acc.colwise().sum().transpose();
+}
+
+// Forces of the sampled elements at q; keeps vec F and vec R of each in st.element_FR for the
+// tangent pass. Returns the first inverted element (det F <= 0), or -1. The kernels work on
+// fixed 4 x 9 blocks of A_e^T along the (padded) modes: no dynamic-size loops, and none of
+// Eigen's OpenMP-parallel GEMM, which stalls for milliseconds on a loaded machine.
+int evaluate_forces(const ReducedModel& m, ReducedState& st, const VecX& q) {
+  const int P = m.padded_modes;
+  ++st.stats.force_evaluations;
+  st.qp.setZero(P);
+  st.qp.head(m.modes) = q;
+  st.fp.setZero(P);
   for (int e = 0; e < m.n_elements; ++e) {
-    // A_e column by column as fixed-size 9-vectors (vectorised, no dynamic GEMV calls).
-    const double* A = m.element_maps.data() + static_cast<Eigen::Index>(e) * r * 9;
-    auto col = [A](int j) { return Eigen::Map<const Vec9>(A + 9 * j); };
-    Vec9 f = vec_identity;
-    for (int j = 0; j < r; ++j) f.noalias() += q[j] * col(j);
+    Eigen::Map<Vec9> f(st.element_FR.col(e).data());
+    f = element_strain(m, e, st.qp);
+    f[0] += 1.0;
+    f[4] += 1.0;
+    f[8] += 1.0;
     const Eigen::Map<const Mat3> F(f.data());
     Mat3 R;
-    if (!polar_rotation(F, st.rotation[e], R)) return e;
-    const Mat3 P = corotational_stress(F, R, m.mu, m.lambda);
-    const double wv = m.element_weights[e];
-    const Vec9 wP = wv * Eigen::Map<const Vec9>(P.data());
-    for (int j = 0; j < r; ++j) st.f_int[j] += col(j).dot(wP);
-    if (!tangent) continue;
+    if (!polar_rotation(F, st.rotation[e], R)) {
+      st.f_int = st.fp.head(m.modes);
+      return e;
+    }
+    Eigen::Map<Mat3>(st.element_FR.col(e).data() + 9) = R;
+    const Mat3 Pk = corotational_stress(F, R, m.mu, m.lambda);
+    const Vec9 wP = m.element_weights[e] * Eigen::Map<const Vec9>(Pk.data());
+    const double* base = element_base(m, e);
+    for (int i = 0; i < P; i += 4) st.fp.segment<4>(i).noalias() += map_block(m, base, i) * wP;
+  }
+  st.f_int = st.fp.head(m.modes);
+  return -1;
+}
+
+// The elastic tangent at the state of the last force pass (st.element_FR), lower triangle:
+// K_const + sum_e Z_e^T c_e Z_e with Z_e = g_e^T A_e (4 x r: the projections of vec R and
+// vec R[e_k]x) and c_e = w_e V_e diag(lambda, D_e). Each element is a rank-4 update done in
+// 4 x 4 blocks of the (padded) r x r matrix: O(m r^2), independent of the mesh.
+void evaluate_tangent(const ReducedModel& m, ReducedState& st, TangentKind kind) {
+  const int P = m.padded_modes;
+  ++st.stats.tangent_evaluations;
+  Mat3 twist[3];
+  for (int k = 0; k < 3; ++k) twist[k] = cross_matrix(Vec3::Unit(k));
+  st.Kp.setZero(P, P);
+  for (int e = 0; e < m.n_elements; ++e) {
+    const Eigen::Map<const Mat3> F(st.element_FR.col(e).data());
+    const Eigen::Map<const Mat3> R(st.element_FR.col(e).data() + 9);
     bool projected = false;
     const Mat3 D = corotational_twist(F, R, m.mu, m.lambda, kind, projected);
-    Eigen::Matrix<double, 4, 9> gt;
-    gt.row(0) = Eigen::Map<const Vec9>(R.data()).transpose();
+    Eigen::Matrix<double, 9, 4> g;  // columns vec R, vec R[e_k]x
+    g.col(0) = Eigen::Map<const Vec9>(R.data());
     for (int k = 0; k < 3; ++k) {
       const Mat3 t = R * twist[k];
-      gt.row(k + 1) = Eigen::Map<const Vec9>(t.data()).transpose();
+      g.col(k + 1) = Eigen::Map<const Vec9>(t.data());
     }
+    const double wv = m.element_weights[e];
     Eigen::Matrix4d c = Eigen::Matrix4d::Zero();
     c(0, 0) = m.lambda * wv;
     c.block<3, 3>(1, 1) = wv * D;
-    for (int j = 0; j < r; ++j) {
-      const Vec4 z = gt * col(j);
-      st.Z.block<4, 1>(4 * e, j) = z;
-      st.Zc.block<4, 1>(4 * e, j).noalias() = c * z;
+    const double* base = element_base(m, e);
+    for (int i = 0; i < P; i += 4) {
+      const Eigen::Matrix4d z = map_block(m, base, i) * g;  // rows i..i+3 of Z_e^T
+      st.zt.block<4, 4>(i, 0) = z;
+      st.zct.block<4, 4>(i, 0).noalias() = z * c;  // c is symmetric
+    }
+    for (int j = 0; j < P; j += 4) {
+      const Eigen::Matrix4d cj = st.zct.block<4, 4>(j, 0).transpose();
+      for (int i = j; i < P; i += 4) {
+        st.Kp.block<4, 4>(i, j).noalias() += st.zt.block<4, 4>(i, 0) * cj;
+      }
     }
   }
-  if (tangent) {
-    st.K = m.K_const;
-    for (int j = 0; j < r; ++j) {
-      for (int i = j; i < r; ++i) st.K(i, j) += st.Z.col(i).dot(st.Zc.col(j));
-    }
-  }
-  return -1;
+  st.K = m.K_const + st.Kp.topLeftCorner(m.modes, m.modes);
 }
 
 // det F of sampled element e at q (for the error naming it).
 double element_det(const ReducedModel& m, const VecX& q, int e) {
-  Vec9 f;
-  f << 1, 0, 0, 0, 1, 0, 0, 0, 1;
-  f.noalias() += m.element_maps.middleCols(static_cast<Eigen::Index>(e) * m.modes, m.modes) * q;
-  return Eigen::Map<const Mat3>(f.data()).determinant();
+  VecX qp = VecX::Zero(m.padded_modes);
+  qp.head(m.modes) = q;
+  const Vec9 f = element_strain(m, e, qp);
+  return (Mat3::Identity() + Eigen::Map<const Mat3>(f.data())).determinant();
 }
 
 // Cable shortenings, their derivatives Ha and the polyline Hessians at q; effector positions.
@@ -88,67 +128,79 @@ void evaluate_points(const ReducedModel& m, ReducedState& st, const VecX& q) {
   for (int c = 0; c < m.n_actuators(); ++c) {
     const ReducedCable& cable = m.cables[c];
     Vec3 prev = cable.pull_point;
-    MatX prev_map = MatX::Zero(3, r);
+    const MatX* prev_map = nullptr;  // the pull point is fixed
     double length = 0.0;
     auto grad = st.Ha.row(c);
     grad.setZero();
     MatX& hess = st.cable_hessian[c];
     hess.setZero(r, r);
     for (size_t j = 0; j < cable.attach_map.size(); ++j) {
-      const Vec3 p = cable.attach_rest.col(j) + cable.attach_map[j] * q;
+      const Vec3 p = cable.attach_rest.col(j) + cable.attach_map[j].lazyProduct(q);
       const Vec3 d = p - prev;
       const double len = d.norm();
-      const MatX dmap = cable.attach_map[j] - prev_map;  // d(p - prev)/dq
+      st.dmap = cable.attach_map[j];  // d(p - prev)/dq
+      if (prev_map != nullptr) st.dmap -= *prev_map;
       if (len > 0) {
         const Vec3 u = d / len;
-        grad.noalias() -= u.transpose() * dmap;  // delta = L0 - L
+        grad.noalias() -= u.transpose() * st.dmap;  // delta = L0 - L
         const Mat3 proj = (Mat3::Identity() - u * u.transpose()) / len;
-        hess.noalias() += dmap.transpose() * (proj * dmap);
+        st.prev_map.noalias() = proj * st.dmap;
+        hess.noalias() += st.dmap.transpose().lazyProduct(st.prev_map);
       }
       length += len;
       prev = p;
-      prev_map = cable.attach_map[j];
+      prev_map = &cable.attach_map[j];
     }
     st.delta[c] = cable.rest_length - length;
   }
   for (int k = 0; k < m.effector_rest.cols(); ++k) {
     st.effector.segment<3>(3 * k) =
-        m.effector_rest.col(k) + m.effector_map.middleRows(3 * k, 3) * q;
+        m.effector_rest.col(k) + m.effector_map.middleRows(3 * k, 3).lazyProduct(q);
   }
 }
 
-// Tangent with the cables' geometric stiffness at the current tensions, factorised; falls back
-// to SOFA's tangent (PSD) if the consistent one is indefinite.
-Eigen::LLT<MatX> factor_tangent(const ReducedModel& m, ReducedState& st) {
+// Tangent with the cables' geometric stiffness at the current tensions, factorised into st.llt;
+// falls back to SOFA's tangent (PSD) at the same state if the consistent one is indefinite.
+void factor_tangent(const ReducedModel& m, ReducedState& st) {
   auto assemble = [&]() {
-    MatX Kt = st.K;
+    st.Kt = st.K;
     for (int c = 0; c < m.n_actuators(); ++c) {
-      if (st.lambda[c] != 0) Kt.noalias() += st.lambda[c] * st.cable_hessian[c];
+      if (st.lambda[c] != 0) st.Kt += st.lambda[c] * st.cable_hessian[c];
     }
-    return Kt;
   };
-  Eigen::LLT<MatX> llt(assemble());
+  assemble();
+  st.llt.compute(st.Kt);
   st.stats.tangent_consistent = st.settings.tangent != TangentKind::FixedRotation;
-  if (llt.info() != Eigen::Success && st.settings.tangent != TangentKind::FixedRotation) {
-    evaluate_elements(m, st, st.q, true, TangentKind::FixedRotation);
-    llt.compute(assemble());
+  if (st.llt.info() != Eigen::Success && st.settings.tangent != TangentKind::FixedRotation) {
+    // element_FR holds the state of the last force pass: q itself.
+    evaluate_tangent(m, st, TangentKind::FixedRotation);
+    st.q_tangent = st.q;
+    st.tangent_current = true;
+    assemble();
+    st.llt.compute(st.Kt);
     st.stats.tangent_consistent = false;
   }
-  if (llt.info() != Eigen::Success) {
+  if (st.llt.info() != Eigen::Success) {
     throw ConvergenceError("reduced model: the tangent stiffness is not positive definite", 0);
   }
-  return llt;
+}
+
+// The consistent tangent at q (from the force pass of q kept in element_FR).
+void tangent_at_q(const ReducedModel& m, ReducedState& st) {
+  evaluate_tangent(m, st, st.settings.tangent);
+  st.q_tangent = st.q;
+  st.tangent_current = true;
 }
 
 struct Measure {
   double residual, constraint;
 };
 
-Measure measure(const ReducedModel& m, const ReducedState& st, VecX& residual) {
-  VecX ext = m.gravity;
-  ext.noalias() += st.Ha.transpose() * st.lambda;
-  residual = ext - st.f_int;
-  const double ref = std::max(ext.norm(), 1e-300);
+Measure measure(const ReducedModel& m, ReducedState& st) {
+  st.ext = m.gravity;
+  st.ext.noalias() += st.Ha.transpose() * st.lambda;
+  st.residual = st.ext - st.f_int;
+  const double ref = std::max(st.ext.norm(), 1e-300);
   double worst = 0.0;
   for (int c = 0; c < m.n_actuators(); ++c) {
     if (st.force_mode[c]) continue;
@@ -156,7 +208,7 @@ Measure measure(const ReducedModel& m, const ReducedState& st, VecX& residual) {
     const double v = st.lambda[c] > 0 ? std::abs(gap) : std::max(0.0, -gap);
     worst = std::max(worst, v / m.cables[c].rest_length);
   }
-  return {residual.norm() / ref, worst};
+  return {st.residual.norm() / ref, worst};
 }
 
 // New tensions of a linearised step: LCP for the displacement cables, commands for the others.
@@ -198,33 +250,42 @@ VecX step_tensions(const ReducedModel& m, ReducedState& st, const MatX& W, const
   return lam;
 }
 
+// Waa, Wea, J at the converged state: from its own tangent, or from the last iterate's when
+// the final Newton correction was within settings.tangent_reuse of |q|.
 void update_compliance(const ReducedModel& m, ReducedState& st) {
-  const Eigen::LLT<MatX> llt = factor_tangent(m, st);
-  const MatX Y = llt.solve(st.Ha.transpose());  // K^-1 Ha^T
-  st.Waa = st.Ha * Y;
-  st.Wea = m.effector_map * Y;
+  if (!st.tangent_current) {
+    const double moved = (st.q - st.q_tangent).norm();
+    const double reuse = st.settings.tangent_reuse * st.q.norm();
+    if (!(moved <= reuse)) tangent_at_q(m, st);
+  }
+  factor_tangent(m, st);
+  st.Y = st.llt.solve(st.Ha.transpose());  // K^-1 Ha^T
+  st.Waa.noalias() = st.Ha.lazyProduct(st.Y);
+  st.Wea.noalias() = m.effector_map.lazyProduct(st.Y);
   const Eigen::LDLT<MatX> waa(st.Waa);
   st.J = waa.solve(st.Wea.transpose()).transpose();
 }
 
-// Newton's method with the cables' complementarity from the current state.
+// Newton's method with the cables' complementarity from the current state. The first
+// iteration uses the last tangent (of the previous equilibrium's final iterate); the later
+// ones the exact tangent at their iterate. Trial states get a force pass only.
 void newton(const ReducedModel& m, ReducedState& st) {
-  const TangentKind kind = st.settings.tangent;
-  VecX residual;
   for (int c = 0; c < m.n_actuators(); ++c) {
     if (st.force_mode[c]) st.lambda[c] = st.lambda_cmd[c];
   }
   if (!st.evaluated) {
-    const int bad = evaluate_elements(m, st, st.q, true, kind);
+    const int bad = evaluate_forces(m, st, st.q);
     if (bad >= 0) {
       throw InvertedElementError(m.element_ids[bad], element_det(m, st.q, bad),
                                  "in the reduced start state");
     }
     evaluate_points(m, st, st.q);
     st.evaluated = true;
+    st.tangent_current = false;
   }
+  if (st.q_tangent.size() != m.modes) tangent_at_q(m, st);
   for (int it = 0;; ++it) {
-    const Measure now = measure(m, st, residual);
+    const Measure now = measure(m, st);
     st.stats.residual = now.residual;
     st.stats.constraint = now.constraint;
     st.stats.iterations = it;
@@ -235,52 +296,60 @@ void newton(const ReducedModel& m, ReducedState& st) {
                                     ", cable gap ", now.constraint, ")"),
                              it);
     }
-    const Eigen::LLT<MatX> llt = factor_tangent(m, st);
-    const VecX dq0 = llt.solve(m.gravity - st.f_int);
-    const MatX Y = llt.solve(st.Ha.transpose());
-    const MatX W = st.Ha * Y;
-    const VecX lam = step_tensions(m, st, W, dq0);
-    const VecX dq = dq0 + Y * lam;
-    const VecX q0 = st.q;
-    const std::vector<Eigen::Quaterniond> rot0 = st.rotation;
+    if (it > 0 && !st.tangent_current) tangent_at_q(m, st);
+    factor_tangent(m, st);
+    st.residual = m.gravity - st.f_int;
+    st.dq0 = st.llt.solve(st.residual);
+    st.Y = st.llt.solve(st.Ha.transpose());
+    st.W.noalias() = st.Ha.lazyProduct(st.Y);
+    st.lam = step_tensions(m, st, st.W, st.dq0);
+    st.dq = st.dq0;
+    st.dq.noalias() += st.Y * st.lam;
+    st.q0 = st.q;
+    st.rotation0 = st.rotation;
     st.evaluated = false;
+    st.tangent_current = false;
     double alpha = 1.0;
-    int halvings = 0;
-    for (;; ++halvings) {
-      st.q = q0 + alpha * dq;
-      const int inverted = evaluate_elements(m, st, st.q, true, kind);
+    for (int halvings = 0;; ++halvings) {
+      st.q = st.q0 + alpha * st.dq;
+      const int inverted = evaluate_forces(m, st, st.q);
       if (inverted < 0) break;
-      st.rotation = rot0;
+      st.rotation = st.rotation0;
       if (halvings == 10) {
         const double det = element_det(m, st.q, inverted);
-        st.q = q0;
+        st.q = st.q0;
         throw InvertedElementError(m.element_ids[inverted], det,
                                    concat("in reduced Newton iteration ", it));
       }
       alpha *= 0.5;
     }
-    st.lambda = lam;
+    st.lambda = st.lam;
     evaluate_points(m, st, st.q);
     st.evaluated = true;
   }
 }
 
-struct Snapshot {
-  VecX q, delta, lambda, delta_cmd, lambda_cmd, effector;
-  std::vector<Eigen::Quaterniond> rotation;
-  std::vector<char> force_mode;
-  MatX Ha, K, Waa, Wea, J;
-  std::vector<MatX> cable_hessian;
-};
-
-Snapshot save(const ReducedState& st) {
-  return {st.q,        st.delta,    st.lambda,     st.delta_cmd,    st.lambda_cmd,
-          st.effector, st.rotation, st.force_mode, st.Ha,           st.K,
-          st.Waa,      st.Wea,      st.J,          st.cable_hessian};
+void save(const ReducedState& st, ReducedSaved& s) {
+  s.q = st.q;
+  s.q_tangent = st.q_tangent;
+  s.delta = st.delta;
+  s.lambda = st.lambda;
+  s.delta_cmd = st.delta_cmd;
+  s.lambda_cmd = st.lambda_cmd;
+  s.effector = st.effector;
+  s.rotation = st.rotation;
+  s.force_mode = st.force_mode;
+  s.Ha = st.Ha;
+  s.K = st.K;
+  s.Waa = st.Waa;
+  s.Wea = st.Wea;
+  s.J = st.J;
+  s.cable_hessian = st.cable_hessian;
 }
 
-void restore(ReducedState& st, const Snapshot& s) {
+void restore(ReducedState& st, const ReducedSaved& s) {
   st.q = s.q;
+  st.q_tangent = s.q_tangent;
   st.delta = s.delta;
   st.lambda = s.lambda;
   st.delta_cmd = s.delta_cmd;
@@ -295,12 +364,16 @@ void restore(ReducedState& st, const Snapshot& s) {
   st.J = s.J;
   st.cable_hessian = s.cable_hessian;
   st.evaluated = false;
+  st.tangent_current = false;
 }
 
 // Solves for the commands in st (targets), retrying through intermediate commands from the
 // last equilibrium; restores it if every attempt fails.
 void solve(const ReducedModel& m, ReducedState& st) {
-  const Snapshot start = save(st);
+  save(st, st.saved);
+  const ReducedSaved& start = st.saved;
+  st.stats.force_evaluations = 0;
+  st.stats.tangent_evaluations = 0;
   const VecX d_to = st.delta_cmd, l_to = st.lambda_cmd;
   const std::vector<char> modes = st.force_mode;
   // Start commands: the last equilibrium's shortening/tension where a cable changes mode.
@@ -315,9 +388,14 @@ void solve(const ReducedModel& m, ReducedState& st) {
     const int pieces = 1 << level;
     try {
       for (int i = 1; i <= pieces; ++i) {
-        const double t = static_cast<double>(i) / pieces;
-        st.delta_cmd = d_from + t * (d_to - d_from);
-        st.lambda_cmd = l_from + t * (l_to - l_from);
+        if (pieces == 1) {
+          st.delta_cmd = d_to;
+          st.lambda_cmd = l_to;
+        } else {
+          const double t = static_cast<double>(i) / pieces;
+          st.delta_cmd = d_from + t * (d_to - d_from);
+          st.lambda_cmd = l_from + t * (l_to - l_from);
+        }
         newton(m, st);
       }
       st.stats.bisections = level;
@@ -368,8 +446,8 @@ void command(const ReducedModel& m, ReducedState& st, const VecX& value, bool fo
 ReducedModel build_reduced_model(ReducedModel s) {
   const int r = s.modes;
   if (r < 1) throw InputError("reduced model: needs at least one mode");
-  if (s.element_maps.rows() != 9 ||
-      s.element_maps.cols() != static_cast<Eigen::Index>(r) * s.n_elements) {
+  if (s.element_maps.rows() != r ||
+      s.element_maps.cols() != static_cast<Eigen::Index>(9) * s.n_elements) {
     throw InputError("reduced model: element maps must be (n_elements, 9, modes)");
   }
   if (s.element_weights.size() != s.n_elements) {
@@ -403,9 +481,13 @@ ReducedModel build_reduced_model(ReducedModel s) {
   }
   s.K_const.setZero(r, r);
   for (int e = 0; e < s.n_elements; ++e) {
-    const auto A = s.element_maps.middleCols(static_cast<Eigen::Index>(e) * r, r);
-    s.K_const.noalias() += (2.0 * s.mu * s.element_weights[e]) * (A.transpose() * A);
+    const auto At = s.element_maps.middleCols(static_cast<Eigen::Index>(e) * 9, 9);
+    s.K_const.noalias() += (2.0 * s.mu * s.element_weights[e]) * At.lazyProduct(At.transpose());
   }
+  s.padded_modes = (r + 3) / 4 * 4;
+  MatX padded = MatX::Zero(s.padded_modes, s.element_maps.cols());
+  padded.topRows(r) = s.element_maps;
+  s.element_maps = std::move(padded);
   return s;
 }
 
@@ -425,14 +507,16 @@ void reduced_reset(const ReducedModel& m, ReducedState& st) {
   st.effector.setZero(m.n_effector_dofs());
   st.Ha.setZero(na, r);
   st.cable_hessian.assign(na, MatX::Zero(r, r));
-  st.Z.setZero(4 * m.n_elements, r);
-  st.Zc.setZero(4 * m.n_elements, r);
+  st.element_FR.setZero(18, m.n_elements);
+  st.zt.setZero(m.padded_modes, 4);
+  st.zct.setZero(m.padded_modes, 4);
   st.Waa.setZero(na, na);
   st.Wea.setZero(m.n_effector_dofs(), na);
   st.J.setZero(m.n_effector_dofs(), na);
   st.stats = ReducedStats{};
-  evaluate_elements(m, st, st.q, true, st.settings.tangent);
+  evaluate_forces(m, st, st.q);
   evaluate_points(m, st, st.q);
+  tangent_at_q(m, st);
   st.evaluated = true;
 }
 

@@ -2,12 +2,14 @@
 // hyper-reduced to a weighted subset of elements (ECSW). Online cost depends on the number of
 // modes and of sampled elements only, never on the mesh.
 //
-// Each sampled element e carries the constant map A_e (9 x r, vec F = vec I + A_e q) and a
+// Each sampled element e carries the constant map A_e (9 x r, vec F = vec I + A_e q; stored
+// transposed, r x 9, so that every product runs along the r modes) and a
 // weight w_e V_e; its reduced force is w_e V_e A_e^T vec P and its reduced tangent
 // w_e V_e A_e^T C A_e, with C the element law's tangent in the 9-dim space of dF
 // (corotational_twist). Cables and effectors are embedded points p = p_rest + B q.
 #pragma once
 
+#include <Eigen/Cholesky>
 #include <Eigen/Geometry>
 #include <memory>
 #include <string>
@@ -29,10 +31,12 @@ struct ReducedCable {
 
 struct ReducedModel {
   int modes = 0;
+  int padded_modes = 0;         // modes rounded up to a multiple of 4 (the kernels' block size)
   int n_elements = 0;           // sampled elements
   Eigen::VectorXi element_ids;  // their indices in the mesh (for error messages)
   double mu = 0.0, lambda = 0.0;
-  MatX element_maps;     // 9 x (modes * n_elements): A_e in columns [e r, (e + 1) r)
+  MatX element_maps;     // padded_modes x (9 n_elements): A_e^T in columns [9 e, 9 e + 9),
+                         // rows past `modes` zero (build_reduced_model pads them)
   VecX element_weights;  // w_e V_e (m^3)
   VecX gravity;          // V^T f_gravity (reduced, N m)
   MatX K_const;          // sum_e w_e V_e 2 mu A_e^T A_e: the constant part of the tangent
@@ -44,7 +48,8 @@ struct ReducedModel {
   int n_effector_dofs() const { return static_cast<int>(effector_map.rows()); }
 };
 
-// Checks sizes and finiteness (InputError naming the array) and derives K_const.
+// Checks sizes and finiteness (InputError naming the array), pads the element maps to
+// padded_modes rows and derives K_const.
 ReducedModel build_reduced_model(ReducedModel spec);
 
 struct ReducedSettings {
@@ -52,6 +57,10 @@ struct ReducedSettings {
   int max_iterations = 30;  // Newton iterations per solve
   int max_bisections = 8;   // retries through intermediate commands
   TangentKind tangent = TangentKind::Consistent;
+  // Waa, Wea and J take the tangent of the last Newton iterate when the final correction was
+  // at most this fraction of |q| (the tangent then differs from the converged one by that
+  // order); otherwise, and with 0, the tangent is evaluated at the converged state.
+  double tangent_reuse = 1e-3;
 };
 
 struct ReducedStats {
@@ -60,6 +69,17 @@ struct ReducedStats {
   double residual = 0.0;    // relative force residual at the end
   double constraint = 0.0;  // largest cable gap / rest length at the end
   bool tangent_consistent = true;
+  int force_evaluations = 0;    // element force passes in the last solve
+  int tangent_evaluations = 0;  // element tangent passes in the last solve
+};
+
+// What a failed solve restores (kept in the state so that saving allocates nothing).
+struct ReducedSaved {
+  VecX q, q_tangent, delta, lambda, delta_cmd, lambda_cmd, effector;
+  std::vector<Eigen::Quaterniond> rotation;
+  std::vector<char> force_mode;
+  MatX Ha, K, Waa, Wea, J;
+  std::vector<MatX> cable_hessian;
 };
 
 struct ReducedState {
@@ -78,12 +98,23 @@ struct ReducedState {
   MatX Ha;                                   // d delta / dq (n_a x r)
   std::vector<MatX> cable_hessian;           // d^2 L / dq^2 per cable (r x r)
   VecX f_int;                                // reduced internal force
-  MatX K;                  // elastic tangent at q without the cables (lower triangle)
-  bool evaluated = false;  // f_int, K, Ha, cable_hessian are those of q
-  MatX Waa, Wea, J;        // at the last equilibrium
+  MatX K;                        // elastic tangent at q_tangent without the cables (lower triangle)
+  VecX q_tangent;                // where K was evaluated
+  bool evaluated = false;        // f_int, Ha, cable_hessian, element_FR are those of q
+  bool tangent_current = false;  // K is the tangent at q
+  MatX Waa, Wea, J;              // at the last equilibrium
 
-  // Scratch of the element loop: Z_e and c_e Z_e stacked (4 m x r).
-  MatX Z, Zc;
+  // Scratch, sized once: vec F and vec R of every sampled element at q (18 x m), the
+  // element's Z_e^T and (c_e Z_e)^T (r x 4), the factorised tangent, Newton's work vectors.
+  MatX element_FR;
+  Eigen::Matrix<double, Eigen::Dynamic, 4> zt, zct;  // padded_modes x 4
+  VecX qp, fp;                                       // q and f_int, padded
+  MatX Kp;                                           // the element part of K, padded
+  Eigen::LLT<MatX> llt;
+  MatX Kt, Y, W, dmap, prev_map;
+  VecX residual, ext, dq0, dq, q0, lam;
+  std::vector<Eigen::Quaterniond> rotation0;
+  ReducedSaved saved;
 };
 
 // Rest shape (q = 0), zero commands and tensions, no solve.

@@ -123,3 +123,23 @@ def test_the_predictor_runs_on_the_reduced_robot(pair):
     pred.advance(np.array([1e-3, 1e-3, 1e-3, 1e-3]))
     st = pred.state()
     assert st.jacobian.shape == (3, 4) and np.all(np.isfinite(st.jacobian))
+
+
+def test_the_last_iterates_tangent_gives_the_converged_jacobian(pair):
+    _, reduced = pair
+    exact = reduced.spawn()
+    exact.state.tangent_reuse = 0.0  # Waa, Wea, J from the converged state's own tangent
+    base = np.array([4e-3, 3e-3, 4e-3, 3e-3])
+    for robot in (reduced, exact):
+        robot.set_cable_displacement(base)
+        robot.set_cable_displacement(base + np.array([5e-4, 0.0, -5e-4, 0.0]))
+    s, se = reduced.stats, exact.stats
+    assert s["iterations"] >= 2
+    # The first iteration reuses the previous equilibrium's tangent and the converged state
+    # its last iterate's: one tangent pass fewer than iterations, one more without reuse.
+    assert s["tangent_evaluations"] == s["iterations"] - 1, s
+    assert se["tangent_evaluations"] == se["iterations"], se
+    assert np.allclose(reduced.effector_position(), exact.effector_position(), atol=1e-9)
+    j, je = reduced.jacobian(), exact.jacobian()
+    assert np.linalg.norm(j - je) / np.linalg.norm(je) < 1e-4
+    assert np.linalg.norm(j - je) > 0  # really another tangent

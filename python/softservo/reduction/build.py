@@ -33,6 +33,8 @@ from softservo.toml_check import SceneError
 DEFAULT_SAMPLES = 40
 DEFAULT_MODES = 24
 DEFAULT_ECSW_TOL = 5e-3
+#: Training states whose tangent (in the directions of the static responses) ECSW also fits.
+DEFAULT_ECSW_TANGENT_STATES = 0
 
 Progress = Callable[[str, int, int], None]
 
@@ -45,6 +47,7 @@ class ReduceOptions:
     modes: int = DEFAULT_MODES
     ecsw_tol: float = DEFAULT_ECSW_TOL
     seed: int = 0
+    ecsw_tangent_states: int = DEFAULT_ECSW_TANGENT_STATES
 
 
 def pod_basis(snap: Snapshots, modes: int) -> tuple[np.ndarray, np.ndarray]:
@@ -72,27 +75,70 @@ def pod_basis(snap: Snapshots, modes: int) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(left[:, :modes]), energy
 
 
+def tangent_directions(
+    snap: Snapshots, basis: np.ndarray, q_train: np.ndarray, n_states: int
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Directions in which ECSW also fits the tangent: (q_s, z) pairs.
+
+    `n_states` training states spread over the set and, at each, the unit reduced static
+    responses z = Vᵀ K⁻¹Haᵀ e_c of every cable (the directions Waa, Wea and J are made of).
+    """
+    if n_states <= 0:
+        return []
+    picks = np.unique(np.linspace(0, len(q_train) - 1, min(n_states, len(q_train))).round())
+    out = []
+    for s in picks.astype(int):
+        for y in snap.responses[s]:
+            z = basis.T @ y
+            norm = float(np.linalg.norm(z))
+            if norm > 0:
+                out.append((q_train[s], z / norm))
+    return out
+
+
 def ecsw_training(
-    model, vnodes: np.ndarray, q_train: np.ndarray, progress: Progress | None = None
+    model,
+    vnodes: np.ndarray,
+    q_train: np.ndarray,
+    progress: Progress | None = None,
+    directions: list[tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Gᵀ (n_elements, S r), each snapshot block scaled to a unit total, and b = G 1."""
+    """Gᵀ (n_elements, rows), each block scaled to a unit total, and b = G 1.
+
+    The blocks are the reduced element forces g_e(q_s) at every training state and, for each
+    (q, z) of `directions`, the reduced element tangents times z, K_e(q) z, by central
+    differences of the forces (the consistent tangent is their exact derivative): fitting
+    those makes the hyper-reduced tangent, hence Waa, Wea and J, match in the directions the
+    cables load, not only the forces.
+    """
     n_el = int(model.n_elements)
     s, r = q_train.shape
+    directions = directions or []
+    blocks = s + len(directions)
     volumes = np.asarray(model.volumes)
-    gt = np.empty((n_el, s * r), dtype=np.float32)
-    b = np.zeros(s * r)
+    gt = np.empty((n_el, blocks * r), dtype=np.float32)
+    b = np.zeros(blocks * r)
     done = 0
+    mu, lam = model.mu, model.lame_lambda
     for chunk in element_chunks(n_el):
         maps = element_maps(model, vnodes, chunk)
+        vol = volumes[chunk]
         for k, q in enumerate(q_train):
-            g = corotational_forces(maps, q, volumes[chunk], model.mu, model.lame_lambda)
+            g = corotational_forces(maps, q, vol, mu, lam)
+            gt[chunk, k * r : (k + 1) * r] = g
+            b[k * r : (k + 1) * r] += g.sum(axis=0)
+        for k, (q, z) in enumerate(directions, start=s):
+            h = 1e-6 * max(float(np.linalg.norm(q)), 1e-9)
+            g = corotational_forces(maps, q + h * z, vol, mu, lam)
+            g -= corotational_forces(maps, q - h * z, vol, mu, lam)
+            g /= 2 * h
             gt[chunk, k * r : (k + 1) * r] = g
             b[k * r : (k + 1) * r] += g.sum(axis=0)
         done += len(chunk)
         if progress is not None:
             progress("element forces", done, n_el)
     scale = np.repeat(
-        [1.0 / max(np.linalg.norm(b[k * r : (k + 1) * r]), 1e-300) for k in range(s)], r
+        [1.0 / max(np.linalg.norm(b[k * r : (k + 1) * r]), 1e-300) for k in range(blocks)], r
     )
     gt *= scale.astype(np.float32)
     return gt, b * scale
@@ -155,7 +201,8 @@ def build_from_snapshots(
     basis, energy = pod_basis(snap, options.modes)
     vnodes = node_basis(model, basis)
     q_train = snap.displacements @ basis
-    gt, b = ecsw_training(model, vnodes, q_train, progress)
+    directions = tangent_directions(snap, basis, q_train, options.ecsw_tangent_states)
+    gt, b = ecsw_training(model, vnodes, q_train, progress, directions)
     if progress is not None:
         progress("ECSW", 0, 1)
     ecsw = sparse_nnls(gt, b, options.ecsw_tol)
@@ -209,6 +256,7 @@ def build_from_snapshots(
             "ecsw_tol": float(options.ecsw_tol),
             "ecsw_error": float(ecsw.error),
             "ecsw_elements": len(elements),
+            "ecsw_tangent_states": int(options.ecsw_tangent_states),
             "seed": int(options.seed),
             "sample_seconds": float(t_sample),
             "reduce_seconds": float(time.perf_counter() - t0),
