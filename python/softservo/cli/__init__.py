@@ -11,7 +11,7 @@ from softservo.cli.common import CliError, run_guarded
 
 # name -> (module with add_arguments(parser) and main(args) -> int, one-line help)
 COMMANDS: dict[str, tuple[object, str]] = {
-    "bench": (bench, "time the model step of every factor policy against plain Newton"),
+    "bench": (bench, "time the model step of every factor policy (or full vs reduced: --reduced)"),
     "demo": (demo, "pull the cables of a robot through a short sequence; print effector and J"),
     "emulate": (emulate, "the simulated robot behind emulated Dynamixel servos and cameras"),
     "reduce": (reduce, "build the reduced-order model of a scene (POD basis, ECSW elements)"),

@@ -7,6 +7,10 @@ Reports the median and 90th-percentile step, the rate, the mean Newton iteration
 factorisations per step, the largest J error against a fresh tangent, and each policy's rate
 over the plain Newton policy (``every_iteration``) measured in the same run. The full
 benchmark, with a NumPy/SciPy baseline and more meshes, is ``benchmarks/bench_fem.py``.
+
+With ``--reduced [FILE.npz]`` or ``--reduce-samples N`` it times instead the full-order step
+(the baseline and the scene's policy) and the reduced-order step side by side on the same
+commands (`softservo.cli.bench_reduced_main`).
 """
 
 from __future__ import annotations

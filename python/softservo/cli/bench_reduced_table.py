@@ -18,6 +18,11 @@ def _num(value: float | None, fmt: str, scale: float = 1.0, unit: str = "") -> s
     return "" if value is None else f"{scale * value:{fmt}}{unit}"
 
 
+def _hz(value: float) -> str:
+    """A rate with three significant digits up to 100 Hz, whole hertz above."""
+    return f"{value:.0f}" if value >= 100 else f"{value:.3g}"
+
+
 def _mm(value: float) -> str:
     """A length in mm: 4 decimals, or 2 significant digits below a micrometre."""
     return f"{value:.4f}" if value >= 1e-3 else f"{value:.1e}"
@@ -56,12 +61,12 @@ def print_comparison(items: list[tuple[str, dict[str, Any]]], console: Console) 
             scene_x = row.get("speedup_vs_scene_policy_cpu")
             base_x = row.get("speedup_vs_baseline_cpu")
             eff = row.get("effector_error_median_mm")
-            rate_cpu = f"{row['rate_cpu_hz']:.0f}"
+            rate_cpu = _hz(row["rate_cpu_hz"])
             rates.add_row(
                 label,
                 row["label"],
                 str(row["steps"]),
-                _flag(meets["rate_wall"] if reduced else None, f"{row['rate_hz']:.0f}"),
+                _flag(meets["rate_wall"] if reduced else None, _hz(row["rate_hz"])),
                 _flag(meets["rate_cpu"] if reduced else None, rate_cpu),
                 f"{row['iterations_per_step']:.2f}",
                 _num(row["factorizations_per_step"], ".2f"),
