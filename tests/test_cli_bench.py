@@ -204,6 +204,9 @@ def test_reduced_reports_both_rows_on_the_same_commands(reduced_summary):
     assert scene["effector_error_max_mm"] < 1e-3
     assert base["effector_error_max_mm"] is None  # the reference itself
     assert red["factorizations_per_step"] is None
+    # The reduced solver's own counts: at least one force evaluation per Newton iteration.
+    assert red["force_evaluations_per_step"] >= red["iterations_per_step"] >= 1
+    assert red["tangent_evaluations_per_step"] >= 1
     assert 0 < red["effector_error_median_mm"] <= red["effector_error_max_mm"]
     assert red["speedup_vs_scene_policy_cpu"] == pytest.approx(
         red["rate_cpu_hz"] / scene["rate_cpu_hz"]

@@ -157,6 +157,9 @@ class Run:
         J the step returned after timed command k.
     j_error : list of float
         ‖J − J_fresh‖_F / ‖J_fresh‖_F at the checked steps.
+    counts : dict of str to list of int
+        Further per-step counts a solver reports (the reduced model's force and tangent
+        evaluations).
     """
 
     solver: str
@@ -170,6 +173,7 @@ class Run:
     effector: dict[int, np.ndarray] = field(default_factory=dict)
     jacobian: dict[int, np.ndarray] = field(default_factory=dict)
     j_error: list[float] = field(default_factory=list)
+    counts: dict[str, list[int]] = field(default_factory=dict)
 
     def record(self, wall: float, cpu: float, stats: Any) -> None:
         """Append one step: its wall and CPU time (s) and the solver's stats.
@@ -184,6 +188,9 @@ class Run:
             self.iterations.append(int(stats["iterations"]))
             self.factorizations.append(0)
             self.residual.append(float(stats["residual"]))
+            for key in ("force_evaluations", "tangent_evaluations"):
+                if key in stats:
+                    self.counts.setdefault(key, []).append(int(stats[key]))
             return
         times = {
             "elements_assembly": stats.t_elements + stats.t_assembly,
@@ -217,6 +224,8 @@ class Run:
             "factorizations_per_step": float(np.mean(self.factorizations)),
             "residual_max": float(np.max(self.residual)),
         }
+        for key, values in self.counts.items():
+            out[f"{key}_per_step"] = float(np.mean(values))
         if self.j_error:
             out["j_rel_error_max"] = float(np.max(self.j_error))
             out["j_rel_error_median"] = float(np.median(self.j_error))

@@ -189,6 +189,9 @@ def _row(model: str, policy: str, label: str, run: Run) -> dict[str, Any]:
     row.update({k: s[k] for k in ROW_KEYS})
     row["j_rel_error_max"] = s.get("j_rel_error_max")
     row["j_rel_error_median"] = s.get("j_rel_error_median")
+    for key in ("force_evaluations_per_step", "tangent_evaluations_per_step"):
+        if key in s:  # the reduced model's stats
+            row[key] = s[key]
     return row
 
 
