@@ -27,6 +27,7 @@ import json
 import os
 import sys
 import time
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -63,6 +64,7 @@ from softservo.cli.bench_reduced_load import ReducedSource, load_reduced_model
 from softservo.cli.bench_reduced_table import print_comparison
 from softservo.cli.bench_steps import exact_jacobian_step
 from softservo.reduction import load_basis, scene_fingerprint
+from softservo.reduction.basis_file import FORMAT as BASIS_FORMAT
 from softservo.reduction.build import DEFAULT_MODES
 from softservo.reduction.fingerprint import mismatches
 
@@ -126,6 +128,15 @@ DEFAULT_MESHES = ("diamond", "sofa-4k", "sofa-34k", "sofa-70k")
 REDUCE_SAMPLES = {"diamond": 40, "sofa-4k": 40, "sofa-34k": 30, "sofa-70k": 30, "diamond-fine": 30}
 
 
+def is_basis_file(path: Path) -> bool:
+    """Whether `path` is a reduced-model file (reads only its format entry)."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return "format" in data.files and str(data["format"]) == BASIS_FORMAT
+    except (OSError, ValueError, zipfile.BadZipFile):
+        return False
+
+
 def basis_for(key: str, scene: softservo.Scene, args: argparse.Namespace) -> ReducedSource:
     """The reduced model of a mesh: --bases, else a matching file in --rom-cache, else built."""
     if key in args.bases:
@@ -134,6 +145,8 @@ def basis_for(key: str, scene: softservo.Scene, args: argparse.Namespace) -> Red
         expected = scene_fingerprint(scene, scene.load_mesh())
         fits = []
         for path in sorted(args.rom_cache.glob("*.npz")):
+            if not is_basis_file(path):  # snapshots, references: skipped without reading
+                continue
             try:
                 basis = load_basis(path)
             except softservo.SceneError:
