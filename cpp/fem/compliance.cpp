@@ -40,6 +40,14 @@ const MatX& update_compliance(const Model& m, Workspace& ws, bool fresh) {
     take_background_factor(ws, true);  // the previous equilibrium's factor, waited for
   }
   if (!ws.factor->ok() || (fresh && !ws.factor_current)) refactorize(m, ws);
+  // Waa, Wea and J depend only on the factor and Ha (He is constant): a second call at the
+  // same state (compliance, then jacobian) returns them as they are.
+  if (ws.compliance_factor == ws.factor.get() &&
+      ws.compliance_generation == ws.factor->generation() &&
+      ws.compliance_HaT.rows() == ws.HaT.rows() && ws.compliance_HaT.cols() == ws.HaT.cols() &&
+      ws.compliance_HaT == ws.HaT) {
+    return ws.J;
+  }
   update_actuator_solves(m, ws);
   if (!ws.Ye_current && m.n_effector_dofs() > 0) {
     if (ws.reach_e.empty()) ws.reach_e = ws.factor->reach(effector_rows(m));
@@ -59,6 +67,9 @@ const MatX& update_compliance(const Model& m, Workspace& ws, bool fresh) {
       ws.J.row(r) = row.transpose();
     }
   }
+  ws.compliance_factor = ws.factor.get();
+  ws.compliance_generation = ws.factor->generation();
+  ws.compliance_HaT = ws.HaT;
   ws.stats.t_compliance +=
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return ws.J;

@@ -1,6 +1,7 @@
 #include "fem/elements.hpp"
 
 #include "fem/elements_simd.hpp"
+#include "fem/elements_tangent.hpp"
 #include "fem/neohookean.hpp"
 #include "fem/rotation.hpp"
 
@@ -72,12 +73,18 @@ int evaluate_elements(const Model& m, Workspace& ws) {
 
 long assemble_elements(const Model& m, const Points& x,
                        const std::vector<Eigen::Quaterniond>& rotation, TangentKind kind,
-                       VecX& K_values) {
+                       VecX& K_values, bool simd) {
   K_values.setZero();
   long projected = 0;
   Mat12 K;
   const bool corot = m.law == MaterialLaw::Corotational;
-  for (int e = 0; e < m.n_elements; ++e) {
+  int e = 0;
+  if (corot && simd && kind != TangentKind::Projected) {
+    for (; e + 4 <= m.n_elements; e += 4) {
+      corotational_tangent_block(m, x, rotation.data() + e, e, kind, K_values.data());
+    }
+  }
+  for (; e < m.n_elements; ++e) {
     const Mat3 F = deformation_gradient(m, x, e);
     const Eigen::Matrix<double, 3, 4> G = m.grad.block<3, 4>(0, 4 * e);
     const bool changed = corot ? corotational_tangent(F, rotation[e].toRotationMatrix(), G,

@@ -91,14 +91,15 @@ void factor_solve(const Model& m, Workspace& ws, const VecX& b, VecX& x) {
 }
 
 void assemble_tangent(const Model& m, Workspace& ws, TangentKind kind) {
-  assemble_elements(m, ws.x, ws.rotation, kind, ws.K_values);
+  assemble_elements(m, ws.x, ws.rotation, kind, ws.K_values, ws.settings.simd_elements);
   add_cable_stiffness(m, ws.x, ws.lambda, ws.K_values);
   ws.factor_current = false;
 }
 
 void refactorize(const Model& m, Workspace& ws) {
-  const FactorReport r = factorize_tangent(m, TangentState{ws.x, ws.rotation, ws.lambda},
-                                           ws.settings.tangent, ws.K_values, *ws.factor);
+  const FactorReport r =
+      factorize_tangent(m, TangentState{ws.x, ws.rotation, ws.lambda, ws.settings.simd_elements},
+                        ws.settings.tangent, ws.K_values, *ws.factor);
   ws.stats.t_assembly += r.t_assembly;
   ws.stats.t_factor += r.t_factor;
   ws.stats.factorizations += r.factorizations;

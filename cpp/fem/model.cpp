@@ -227,6 +227,15 @@ void build_pattern(Model& m) {
     scatter_block(nodes, block);
     std::copy(block.begin(), block.end(), m.element_scatter.begin() + 144 * e);
   }
+  // Exactly one of (p, q) and (q, p) is in the upper triangle unless the DOF is fixed.
+  m.element_slots.resize(78 * static_cast<size_t>(m.n_elements));
+  for (int e = 0; e < m.n_elements; ++e) {
+    const int* sc = m.element_scatter.data() + 144 * static_cast<size_t>(e);
+    int* slot = m.element_slots.data() + 78 * static_cast<size_t>(e);
+    for (int p = 0; p < 12; ++p) {
+      for (int q = p; q < 12; ++q) *slot++ = std::max(sc[12 * p + q], sc[12 * q + p]);
+    }
+  }
   for (Cable& c : m.cables) scatter_block(c.nodes, c.scatter);
 }
 

@@ -100,6 +100,9 @@ struct Model {
   // Upper triangle of K on the free DOFs, compressed sparse columns.
   Eigen::VectorXi K_colptr, K_rowidx;
   std::vector<int> element_scatter;  // 144 per element: K value index or -1 (row-major 12x12)
+  // 78 per element: K value index of entry (p, q), p <= q, of its 12x12 tangent (the upper
+  // triangle row by row; K is symmetric, so (q, p) lands there too), -1 on a fixed DOF.
+  std::vector<int> element_slots;
 
   double mean_edge_length = 0.0;
   double embed_tolerance = 0.0;  // farthest a cable, effector or load point may lie (m)

@@ -129,7 +129,7 @@ const std::vector<Entry>& entries() {
       FEM_INT(predictor_order,
               "extrapolate the start of a solve along the last equilibria (0 = off, 1 or 2)"),
       FEM_BOOL(mixed_precision, "modified Newton solves with a single-precision factor copy"),
-      FEM_BOOL(simd_elements, "evaluate corotational elements four at a time"),
+      FEM_BOOL(simd_elements, "evaluate and assemble corotational elements four at a time"),
       FEM_BOOL(background_wait,
                "background: Waa, Wea and J (fresh=False) wait for the worker's factor of the "
                "previous equilibrium, so it is at most one equilibrium old"),

@@ -57,6 +57,7 @@ void SparseCholesky::analyze(int n, const int* colptr, const int* rowidx, const 
     common_->nrelax[i] = static_cast<size_t>(default_nrelax[i] * options.relax + 0.5);
   }
   factorized_ = false;
+  generation_ += 1;
   n_ = n;
   colptr_ = colptr;
   rowidx_ = rowidx;
@@ -83,17 +84,55 @@ void SparseCholesky::analyze(int n, const int* colptr, const int* rowidx, const 
     max_rows = std::max(max_rows, nsrow - nscol);
     if (nsrow > nscol) parent_[k] = super_of_col_[s[pi[k] + nscol]];
   }
+  build_permuted_lower();
   work_.resize(n);
   work_single_.resize(n);
   block_work_.resize(std::max(max_rows, 1), 8);
   block_work_single_.resize(std::max(max_rows, 1), 1);
 }
 
+void SparseCholesky::build_permuted_lower() {
+  std::vector<int> inverse(n_);
+  for (int k = 0; k < n_; ++k) inverse[perm_[k]] = k;
+  const int nnz = colptr_[n_];
+  // Entry t of K's upper triangle is (r, c); in P K P^T it lands at (max, min) of the
+  // permuted indices, so its column there is the smaller one.
+  std::vector<int> col_of(nnz), row_of(nnz);
+  lower_colptr_.assign(n_ + 1, 0);
+  for (int c = 0; c < n_; ++c) {
+    for (int t = colptr_[c]; t < colptr_[c + 1]; ++t) {
+      const int a = inverse[rowidx_[t]], b = inverse[c];
+      col_of[t] = std::min(a, b);
+      row_of[t] = std::max(a, b);
+      lower_colptr_[col_of[t] + 1] += 1;
+    }
+  }
+  for (int c = 0; c < n_; ++c) lower_colptr_[c + 1] += lower_colptr_[c];
+  std::vector<int> order(nnz);
+  for (int t = 0; t < nnz; ++t) order[t] = t;
+  std::sort(order.begin(), order.end(), [&](int s, int t) {
+    return col_of[s] != col_of[t] ? col_of[s] < col_of[t] : row_of[s] < row_of[t];
+  });
+  lower_rowidx_.resize(nnz);
+  lower_slot_.resize(nnz);
+  for (int k = 0; k < nnz; ++k) {
+    lower_rowidx_[k] = row_of[order[k]];
+    lower_slot_[order[k]] = k;
+  }
+  lower_values_.assign(nnz, 0.0);
+}
+
 bool SparseCholesky::factorize(const double* values) {
   factorized_ = false;
+  generation_ += 1;
   apply_factor_threads();
-  cholmod_sparse A = header(n_, colptr_, rowidx_, values);
-  const int ok = cholmod_factorize(&A, L_, common_);
+  const int nnz = colptr_[n_];
+  for (int t = 0; t < nnz; ++t) lower_values_[lower_slot_[t]] = values[t];
+  cholmod_sparse A = header(n_, lower_colptr_.data(), lower_rowidx_.data(), lower_values_.data());
+  A.stype = -1;  // the lower triangle of P K P^T
+  double beta[2] = {0.0, 0.0};
+  common_->status = CHOLMOD_OK;
+  const int ok = cholmod_super_numeric(&A, nullptr, beta, L_, common_);
   if (!ok && common_->status != CHOLMOD_NOT_POSDEF) {
     throw Error(concat("CHOLMOD factorisation failed (status ", common_->status, ")"));
   }

@@ -39,6 +39,8 @@ class SparseCholesky {
   bool factorize(const double* values);
 
   bool ok() const { return factorized_; }
+  // Counts analyses and factorisations: two equal values (of one object) mean the same factor.
+  long generation() const { return generation_; }
   int size() const { return n_; }
   long factor_nnz() const;
   int n_supernodes() const { return nsuper_; }
@@ -69,12 +71,14 @@ class SparseCholesky {
  private:
   void forward_in_place(double* Y, int ld, int k, const std::vector<int>* reach);
   void backward_in_place(double* y);
+  void build_permuted_lower();
 
   cholmod_common_struct* common_;
   cholmod_factor_struct* L_ = nullptr;
   int n_ = 0;
   int nsuper_ = 0;
   bool factorized_ = false;
+  long generation_ = 0;
   int ordering_used_ = -1;
   const int* colptr_ = nullptr;
   const int* rowidx_ = nullptr;
@@ -83,6 +87,11 @@ class SparseCholesky {
   std::vector<int> parent_;        // supernodal elimination tree
   VecX work_;                      // permuted copy of one vector
   MatX block_work_;                // gathered rows below a supernode
+  // tril(P K P^T) in CSC, the form CHOLMOD's supernodal kernel reads, and for each entry of
+  // K's upper triangle its slot there: factorize() gathers the values into it and calls the
+  // kernel directly (cholmod_factorize would transpose and permute K into a new matrix).
+  std::vector<int> lower_colptr_, lower_rowidx_, lower_slot_;
+  std::vector<double> lower_values_;
   bool keep_single_ = true;
   std::vector<float> x_single_;  // single-precision copy of the supernode values
   Eigen::VectorXf work_single_;

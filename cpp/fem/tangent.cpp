@@ -21,7 +21,7 @@ FactorReport factorize_tangent(const Model& m, const TangentState& state, Tangen
   FactorReport report;
   auto assemble = [&](TangentKind k, VecX& into) {
     auto t0 = Clock::now();
-    assemble_elements(m, state.x, state.rotation, k, into);
+    assemble_elements(m, state.x, state.rotation, k, into, state.simd);
     add_cable_stiffness(m, state.x, state.lambda, into);
     report.t_assembly += since(t0);
   };

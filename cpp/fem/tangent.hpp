@@ -17,6 +17,7 @@ struct TangentState {
   const Points& x;
   const std::vector<Eigen::Quaterniond>& rotation;
   const VecX& lambda;
+  bool simd = true;  // corotational elements four at a time (assemble_elements)
 };
 
 struct FactorReport {

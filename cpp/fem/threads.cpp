@@ -1,5 +1,8 @@
 #include "fem/threads.hpp"
 
+#ifndef _GNU_SOURCE
+#define _GNU_SOURCE  // dlvsym, RTLD_NEXT
+#endif
 #include <dlfcn.h>
 
 #include <atomic>
@@ -58,3 +61,34 @@ void apply_factor_threads() {
 }
 
 }  // namespace fem
+
+#ifdef FEM_HAVE_OPENMP
+// CHOLMOD's supernodal kernels open an OpenMP parallel region (GOMP_parallel) per supernode
+// and per descendant update, thousands per factorisation. With one thread libgomp still
+// builds a team for each and ends it with a futex wake: ~2,300 system calls per
+// factorisation of the 4147-tet Diamond (strace). This definition comes before libgomp's in
+// the lookup scope of the core's libraries (the extension module is searched first), so
+// CHOLMOD's calls land here: with one factor thread the region's body runs directly on the
+// calling thread, as the master of a team of one would run it (omp_get_num_threads() is 1
+// and omp_get_thread_num() 0 outside a team, and worksharing loops then bind to the
+// calling thread alone); otherwise libgomp's own GOMP_parallel runs it.
+extern "C" __attribute__((visibility("default"))) void GOMP_parallel(void (*fn)(void*), void* data,
+                                                                     unsigned num_threads,
+                                                                     unsigned flags) {
+  using Parallel = void (*)(void (*)(void*), void*, unsigned, unsigned);
+  if (fem::factor_threads() <= 1) {
+    fn(data);
+    return;
+  }
+  static const Parallel real = [] {
+    void* sym = dlvsym(RTLD_NEXT, "GOMP_parallel", "GOMP_4.0");
+    if (!sym) sym = dlsym(RTLD_NEXT, "GOMP_parallel");
+    return reinterpret_cast<Parallel>(sym);
+  }();
+  if (real) {
+    real(fn, data, num_threads, flags);
+  } else {
+    fn(data);
+  }
+}
+#endif

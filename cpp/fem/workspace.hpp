@@ -72,6 +72,11 @@ struct Workspace {
   std::vector<int> reach_a, reach_e;
   bool Ye_current = false;
   MatX Waa, Wea, J;
+  // What Waa, Wea and J were last computed from (update_compliance skips a repeat): the
+  // factor object, its generation and Ha^T.
+  const SparseCholesky* compliance_factor = nullptr;
+  long compliance_generation = -1;
+  MatX compliance_HaT;
 
   SolveStats stats;
   bool state_evaluated = false;  // forces, cables and effectors match x (set x => clear it)

@@ -1,0 +1,74 @@
+// Four elements at a time: one AVX register (Eigen::Array4d) per scalar of a 3 x 3 matrix.
+// Shared by the SIMD force loop (elements_simd.cpp) and the SIMD tangent (elements_tangent.cpp).
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "fem/model.hpp"
+
+namespace fem::lanes {
+
+using Lane = Eigen::Array4d;  // one value for each of four elements
+using Mask = Eigen::Array<bool, 4, 1>;
+
+struct Mat3L {
+  Lane a[3][3];
+};
+
+// C = A^T B.
+inline Mat3L transpose_times(const Mat3L& A, const Mat3L& B) {
+  Mat3L C;
+  for (int i = 0; i < 3; ++i) {
+    for (int k = 0; k < 3; ++k)
+      C.a[i][k] = A.a[0][i] * B.a[0][k] + A.a[1][i] * B.a[1][k] + A.a[2][i] * B.a[2][k];
+  }
+  return C;
+}
+
+// The rotation of the unit quaternion (w, x, y, z).
+inline Mat3L rotation_of(const Lane& w, const Lane& x, const Lane& y, const Lane& z) {
+  Mat3L R;
+  R.a[0][0] = 1 - 2 * (y * y + z * z);
+  R.a[0][1] = 2 * (x * y - z * w);
+  R.a[0][2] = 2 * (x * z + y * w);
+  R.a[1][0] = 2 * (x * y + z * w);
+  R.a[1][1] = 1 - 2 * (x * x + z * z);
+  R.a[1][2] = 2 * (y * z - x * w);
+  R.a[2][0] = 2 * (x * z - y * w);
+  R.a[2][1] = 2 * (y * z + x * w);
+  R.a[2][2] = 1 - 2 * (x * x + y * y);
+  return R;
+}
+
+// The inverse edge matrices Dm^-1 of elements first..first+3.
+inline Mat3L gather_dm_inv(const Model& m, int first) {
+  Mat3L D;
+  for (int l = 0; l < 4; ++l) {
+    const Mat3& Dm = m.Dm_inv[first + l];
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) D.a[i][j][l] = Dm(i, j);
+    }
+  }
+  return D;
+}
+
+// F = Ds Dm^-1 of elements first..first+3 at positions x, with D = gather_dm_inv(m, first).
+inline Mat3L deformation_gradient(const Model& m, const Points& x, int first, const Mat3L& D) {
+  Mat3L Ds;
+  for (int l = 0; l < 4; ++l) {
+    const int* v = m.tets.col(first + l).data();
+    for (int j = 0; j < 3; ++j) {
+      for (int c = 0; c < 3; ++c) Ds.a[c][j][l] = x(c, v[j + 1]) - x(c, v[0]);
+    }
+  }
+  Mat3L F;
+  for (int c = 0; c < 3; ++c) {
+    for (int k = 0; k < 3; ++k) {
+      F.a[c][k] = Ds.a[c][0] * D.a[0][k] + Ds.a[c][1] * D.a[1][k] + Ds.a[c][2] * D.a[2][k];
+    }
+  }
+  return F;
+}
+
+}  // namespace fem::lanes
