@@ -1,14 +1,16 @@
 """Memory of one model, measured in a process of its own (``softservo bench --reduced``).
 
 Resident-set differences inside one process mislead: memory a freed model gave back to the
-allocator is reused by the next one (the SOFA 4k model "grew" the benchmark by 0.5 MB after the
-built-in one had been freed). So each model is loaded in a fresh child process,
-`child` (``full|reduced SCENE.toml --mesh MESH [--basis FILE]``, run by `measure_in_child`):
-it imports softservo, reads the scene, records its resident set (`rss_bytes`), builds the
+allocator is reused by the next one (the SOFA 4k model "grew" the benchmark by 0.5 MB after
+the built-in one had been freed). So each model is loaded in a fresh child process, this
+file run as a script (`child`: ``full|reduced SCENE.toml --mesh MESH [--basis FILE]``,
+started by `measure_in_child`):
+it imports softservo, reads the scene, resets the kernel's peak counter (VmHWM) and records
+its resident set (`rss_bytes`), builds the
 model (full: the model, one workspace and its factor; reduced: the basis file, its check
 against the scene, the core), ramps to the benchmark circle and takes a few model steps, then
-prints one JSON line: the resident set before and after and the process's peak (getrusage),
-so ``resident_mb`` is what the model holds once running and ``peak_mb`` the most the process
+prints one JSON line: the resident set before and after and the peak since the reset, so
+``resident_mb`` is what the model holds once running and ``peak_mb`` the most the process
 took above its start while building it (the reduced one reads the mesh to check the basis).
 """
 
@@ -28,8 +30,8 @@ from softservo.bench import commands, peak_rss_bytes, ramp_to_circle, rss_bytes,
 STEPS = 5
 #: Longest a child may take (s): the 70k-tet full model loads in well under a minute.
 TIMEOUT = 900.0
-#: The child's program (``-m`` would warn: the CLI package imports this module first).
-CHILD = "import sys; from softservo.cli.bench_memory import child; sys.exit(child(sys.argv[1:]))"
+#: Where the kernel keeps this process's peak resident set, and how it is reset (Linux).
+STATUS, CLEAR_REFS = Path("/proc/self/status"), Path("/proc/self/clear_refs")
 
 
 def measure_in_child(
@@ -45,7 +47,9 @@ def measure_in_child(
     """
     if scene.path is None:
         return {"error": "the scene has no file: memory not measured in a child process"}
-    argv = [sys.executable, "-c", CHILD, kind, str(scene.path)]
+    # This file run as a script (-P: its folder not on sys.path), so that the child does not
+    # import the CLI package (Dask, plots...): its resident set at the start is softservo's.
+    argv = [sys.executable, "-P", __file__, kind, str(scene.path)]
     argv += ["--mesh", str(scene.mesh_file), "--name", scene.name]
     if basis_file is not None:
         argv += ["--basis", str(basis_file)]
@@ -63,6 +67,26 @@ def measure_in_child(
     return json.loads(lines[-1])
 
 
+def reset_peak() -> bool:
+    """Reset the kernel's record of this process's peak resident set (VmHWM); False if not."""
+    try:
+        CLEAR_REFS.write_text("5")
+    except OSError:
+        return False
+    return peak_since_reset() is not None
+
+
+def peak_since_reset() -> int | None:
+    """The peak resident set of this process (bytes) since `reset_peak` (VmHWM), or None."""
+    try:
+        for line in STATUS.read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, IndexError, ValueError):
+        return None
+    return None
+
+
 def child(argv: list[str] | None = None) -> int:
     """The child process: build one model, step it, print its memory as one JSON line."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -78,6 +102,7 @@ def child(argv: list[str] | None = None) -> int:
     from softservo.reduction import load_reduced
 
     scene = softservo.read_scene(args.scene, name=args.name).with_mesh(args.mesh)
+    reset = reset_peak()  # else the peak may be the imports'
     start = rss_bytes()
     robot: Any = softservo.Robot(scene) if args.kind == "full" else load_reduced(scene, args.basis)
     ramp_to_circle(robot)
@@ -85,7 +110,9 @@ def child(argv: list[str] | None = None) -> int:
     for cmd in commands(robot.n_actuators, STEPS):
         step(cmd)
     end = rss_bytes()
-    peak = max(peak_rss_bytes(), end or 0)  # getrusage and statm count a few pages apart
+    since = peak_since_reset() if reset else None
+    peak = since if since is not None else peak_rss_bytes()
+    peak = max(peak, end or 0)  # the kernel's counters and statm differ by a few pages
     if start is None or end is None:
         print(json.dumps({"error": "no /proc/self/statm: resident set not measured"}))
         return 0
@@ -98,7 +125,12 @@ def child(argv: list[str] | None = None) -> int:
                 "rss_end_mb": end / 1e6,
                 "peak_rss_mb": peak / 1e6,
                 "steps": STEPS,
+                "peak_since": "model load" if since is not None else "process start",
             }
         )
     )
     return 0
+
+
+if __name__ == "__main__":
+    sys.exit(child())
