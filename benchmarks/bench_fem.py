@@ -389,6 +389,63 @@ def parse_bases(parser: argparse.ArgumentParser, text: str, keys: list[str]) -> 
     return out
 
 
+def _hz(value: float) -> str:
+    return f"{value:.0f}" if value >= 100 else f"{value:.3g}"
+
+
+def _mm(value: float) -> str:
+    return f"{value:.4f}" if value >= 1e-3 else f"{value:.1e}"
+
+
+def print_markdown(result: dict[str, Any]) -> None:
+    """The full-vs-reduced comparison of a saved run as Markdown tables (docs/benchmarks.md)."""
+    print("| mesh | tets | model, policy | steps | Hz (wall) | Hz (CPU) | it/step | J err max "
+          "| effector err median / max (mm) | reduced / scene's full, CPU (wall) |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    done = [m for m in result["meshes"] if "reduced" in m]
+    for m in done:
+        for r in m["reduced"]["rows"]:
+            eff = r.get("effector_error_median_mm")
+            effs = "" if eff is None else f"{_mm(eff)} / {_mm(r['effector_error_max_mm'])}"
+            ratio = r.get("speedup_vs_scene_policy_cpu")
+            ratios = "" if ratio is None else f"{ratio:.1f}x ({r['speedup_vs_scene_policy']:.1f}x)"
+            j = r.get("j_rel_error_max")
+            js = "" if j is None else f"{100 * j:.3f}%"
+            print(f"| {m['key']} | {m['n_elements']} | {r['label']} | {r['steps']} | "
+                  f"{_hz(r['rate_hz'])} | {_hz(r['rate_cpu_hz'])} | "
+                  f"{r['iterations_per_step']:.2f} | {js} | {effs} | {ratios} |")  # fmt: skip
+    print()
+    print("| mesh | commands | n | effector median / max (mm) | J median / max | tension max (N) "
+          "| nearest training command (mm) |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|")
+    for m in done:
+        for where in ("circle", "held_out"):
+            e = m["reduced"][where]
+            if e is None:
+                continue
+            t = e.get("tension_max_n")
+            ts = "" if t is None else f"{t:.4f}"
+            print(f"| {m['key']} | {where.replace('_', '-')} | {e['commands']} | "
+                  f"{e['effector_median_mm']:.4f} / {e['effector_max_mm']:.4f} | "
+                  f"{100 * e['j_rel_median']:.2f}% / {100 * e['j_rel_max']:.2f}% | "
+                  f"{ts} | {e['nearest_training_mm']:.2f} |")  # fmt: skip
+    print()
+    print("| mesh | basis | samples (failed) | modes / ECSW elements | sampling / reduce s "
+          "| reduced arrays MB | full factor + K MB | resident MB full / reduced "
+          "| peak MB full / reduced |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|")
+    for m in done:
+        o, mem = m["reduced"]["offline"], m["reduced"]["memory"]
+        f, r = mem["full"], mem["reduced"]
+        basis = "built in the run" if o["file"] is None else Path(o["file"]).name
+        print(f"| {m['key']} | {basis} | {o['samples']} ({o['samples_failed']}) | "
+              f"{o['modes']} / {o['ecsw_elements']} | {o['sample_seconds']:.0f} / "
+              f"{o['reduce_seconds']:.0f} | {r['online_mb']:.2f} | "
+              f"{f['factor_and_tangent_mb']:.1f} | {f.get('resident_mb', float('nan')):.1f} / "
+              f"{r.get('resident_mb', float('nan')):.1f} | {f.get('peak_mb', float('nan')):.1f} / "
+              f"{r.get('peak_mb', float('nan')):.1f} |")  # fmt: skip
+
+
 def _wide_console() -> Console:
     console = Console()
     # Piped output defaults to 80 columns, too narrow for the table.
@@ -443,6 +500,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--thread-repeats", type=int, default=15)
     parser.add_argument("--table-from", type=Path, help="print the tables of a saved --json run")
     parser.add_argument(
+        "--markdown", action="store_true", help="with --table-from: the comparison as Markdown"
+    )
+    parser.add_argument(
         "--budget", type=float, default=15.0, help=f"s per timed run (after {MIN_STEPS} steps)"
     )
     args = parser.parse_args(argv)
@@ -451,7 +511,10 @@ def main(argv: list[str] | None = None) -> int:
             saved = json.loads(args.table_from.read_text())
         except (OSError, ValueError) as err:
             parser.error(f"cannot read {args.table_from}: {err}")
-        print_tables(saved, _wide_console())
+        if args.markdown:
+            print_markdown(saved)
+        else:
+            print_tables(saved, _wide_console())
         return 0
     keys = [k.strip() for k in args.meshes.split(",") if k.strip()]
     args.policy_list = [p.strip() for p in args.policies.split(",") if p.strip()]
