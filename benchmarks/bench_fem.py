@@ -155,6 +155,10 @@ def basis_for(key: str, scene: softservo.Scene, args: argparse.Namespace) -> Red
                 fits.append(path)
         if fits:  # the newest file built for this model
             return ReducedSource(file=max(fits, key=lambda f: f.stat().st_mtime))
+    if args.reduce_samples == 0:
+        raise softservo.SceneError(
+            f"no basis for {key} (--bases, --rom-cache) and --reduce-samples 0: not built"
+        )
     samples = args.reduce_samples or REDUCE_SAMPLES[key]
     return ReducedSource(samples=samples, modes=args.reduce_modes)
 
@@ -485,7 +489,8 @@ def main(argv: list[str] | None = None) -> int:
         "--reduce-samples",
         type=int,
         default=None,
-        help=f"samples of a reduced model built in the run (default {REDUCE_SAMPLES})",
+        help="samples of a reduced model built in the run (0: never build one; default "
+        f"{REDUCE_SAMPLES})",
     )
     parser.add_argument("--reduce-modes", type=int, default=DEFAULT_MODES)
     parser.add_argument("--held-out", type=int, default=8, help="held-out workspace commands")
@@ -523,10 +528,11 @@ def main(argv: list[str] | None = None) -> int:
     args.bases = parse_bases(parser, args.bases, keys)
     if args.rom_cache is not None and not args.rom_cache.is_dir():
         parser.error(f"--rom-cache: {args.rom_cache} is not a folder")
-    if (args.bases or args.rom_cache or args.reduce_samples) and not args.reduced:
+    given = args.bases or args.rom_cache or args.reduce_samples is not None
+    if given and not args.reduced:
         parser.error("--bases, --rom-cache and --reduce-samples need --reduced")
-    if args.reduce_samples is not None and args.reduce_samples < 2:
-        parser.error("--reduce-samples must be >= 2")
+    if args.reduce_samples is not None and args.reduce_samples < 2 and args.reduce_samples != 0:
+        parser.error("--reduce-samples must be >= 2 (or 0: never build a reduced model)")
     if args.reduce_modes < 1 or args.held_out < 0:
         parser.error("--reduce-modes must be >= 1, --held-out >= 0")
     unknown = [k for k in keys if k not in MESHES] + [
