@@ -4,7 +4,9 @@ The step is the one of ``softservo bench`` and ``benchmarks/bench_fem.py`` (docs
 a new cable command on the benchmark circle, equilibrium to relative residual 1e-6, then the
 effector, Waa, Wea and J with ``fresh=False``. For each factor policy and each variant of the
 core's settings (``--variants``; ``scalar`` = ``simd_elements`` off: forces and tangent element
-by element, ``simd`` = both four at a time), one robot per pair, all of them stepping the same
+by element, ``simd`` = both four at a time; ``no_predictor`` and ``linear_predictor`` start
+each solve from the previous equilibrium or a linear extrapolation instead of the default
+quadratic one), one robot per pair, all of them stepping the same
 commands in turn (interleaved, so drifting load hits every pair alike). Printed per pair:
 the median of each phase the core times (element forces, tangent assembly, numeric
 factorisation, the Newton updates' solves and cable LCP, compliance), the rest of the step
@@ -55,6 +57,9 @@ DEFAULT_SCENE = SHARED / "meshes" / "diamond_sofa.toml"
 VARIANTS: dict[str, dict[str, Any]] = {
     "scalar": {"simd_elements": False},
     "simd": {"simd_elements": True},
+    # The start of each solve: the previous equilibrium, or the path extrapolated linearly.
+    "no_predictor": {"simd_elements": True, "predictor_order": 0},
+    "linear_predictor": {"simd_elements": True, "predictor_order": 1},
 }
 #: The core's phase timers (SolveStats), in step order.
 PHASES = ("t_elements", "t_assembly", "t_factor", "t_solve", "t_compliance")
@@ -179,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scene", type=Path, default=DEFAULT_SCENE)
     parser.add_argument("--mesh", type=Path, help="another mesh for the scene (.vtu)")
     parser.add_argument("--policies", default="every_step,reuse,background_wait")
-    parser.add_argument("--variants", default=",".join(VARIANTS))
+    parser.add_argument("--variants", default="scalar,simd", help=f"from {', '.join(VARIANTS)}")
     parser.add_argument("--steps", type=int, default=60, help="timed steps")
     parser.add_argument("--warmup", type=int, default=10, help="untimed steps first")
     parser.add_argument("--repeats", type=int, default=30, help="factorisations timed")

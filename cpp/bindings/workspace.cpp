@@ -226,8 +226,8 @@ tensions, the tangent K and its factor. Several workspaces may share one model.)
             fem::reanalyze(ws, o);
           },
           py::arg("ordering") = -1, py::arg("relax") = 1.0,
-          "Redo the symbolic analysis (ordering: -1 default, 1 AMD, 3 METIS, 4 NESDIS; relax "
-          "scales supernode amalgamation).")
+          "Redo the symbolic analysis (ordering: -1 default, 0 natural, 2 AMD, 3 METIS, 4 NESDIS; "
+          "relax in (0, 1000] scales supernode amalgamation).")
       .def_property_readonly("factor_ordering",
                              [](const fem::Workspace& ws) { return ws.factor->ordering_used(); })
       .def_property_readonly("background_swaps",

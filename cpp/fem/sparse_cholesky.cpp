@@ -44,6 +44,17 @@ cholmod_sparse header(int n, const int* colptr, const int* rowidx, const double*
 }  // namespace
 
 void SparseCholesky::analyze(int n, const int* colptr, const int* rowidx, const Options& options) {
+  // CHOLMOD_GIVEN (1) needs a permutation of the caller's, which this interface has none of.
+  const int o = options.ordering;
+  if (!(o == -1 || o == CHOLMOD_NATURAL || o == CHOLMOD_AMD || o == CHOLMOD_METIS ||
+        o == CHOLMOD_NESDIS)) {
+    throw InputError(concat("ordering must be -1 (CHOLMOD's default), ", CHOLMOD_NATURAL,
+                            " (natural), ", CHOLMOD_AMD, " (AMD), ", CHOLMOD_METIS, " (METIS) or ",
+                            CHOLMOD_NESDIS, " (NESDIS), got ", o));
+  }
+  if (!(options.relax > 0 && options.relax <= 1e3)) {
+    throw InputError(concat("relax must be in (0, 1000], got ", options.relax));
+  }
   if (L_) cholmod_free_factor(&L_, common_);
   if (options.ordering >= 0) {
     common_->nmethods = 1;

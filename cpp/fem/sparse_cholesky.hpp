@@ -22,12 +22,13 @@ class SparseCholesky {
 
   // Fill-reducing ordering and supernode amalgamation of the symbolic analysis.
   struct Options {
-    int ordering = -1;   // -1: CHOLMOD's default strategy; else CHOLMOD_AMD, _METIS, ...
+    int ordering = -1;   // -1: CHOLMOD's default; CHOLMOD_NATURAL, _AMD, _METIS or _NESDIS
     double relax = 1.0;  // scales CHOLMOD's supernode relaxation (nrelax) thresholds
   };
 
   // Symbolic analysis of the n x n symmetric pattern given by its upper triangle (CSC).
-  // The arrays must outlive this object.
+  // The arrays must outlive this object. InputError for an unknown ordering or a relax
+  // outside (0, 1000] (the previous analysis is then kept).
   void analyze(int n, const int* colptr, const int* rowidx, const Options& options);
   void analyze(int n, const int* colptr, const int* rowidx) {
     analyze(n, colptr, rowidx, Options{});
