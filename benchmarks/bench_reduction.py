@@ -54,7 +54,7 @@ MESHES = {
     "sofa-70k": ("SOFA Diamond 70k", "diamond_70k_tet.vtu"),
 }
 #: Offline samples per mesh by default: fewer on the fine meshes, whose full solves are slow.
-SAMPLES = {"builtin": 40, "sofa-4k": 40, "sofa-34k": 30, "sofa-70k": 30}
+SAMPLES = {"builtin": 40, "sofa-4k": 40, "sofa-34k": 40, "sofa-70k": 40}
 FULL_POLICY = "every_step"
 HELD_OUT_SEED = 999
 TARGET_HZ = {"builtin": 5000.0, "sofa-4k": 5000.0, "sofa-34k": 2000.0, "sofa-70k": 2000.0}
@@ -80,6 +80,7 @@ def reduced_model(key: str, scene: softservo.Scene, args: argparse.Namespace) ->
         modes=args.modes,
         ecsw_tol=args.ecsw_tol,
         ecsw_tangent_states=args.ecsw_tangent_states,
+        corners=not args.no_corners,
     )
     if cache.is_file() and not args.rebuild:
         basis = load_basis(cache)
@@ -90,11 +91,13 @@ def reduced_model(key: str, scene: softservo.Scene, args: argparse.Namespace) ->
             info.get("modes"),
             info.get("ecsw_tol"),
             info.get("ecsw_tangent_states", 0),
+            info.get("corners", False),
         ) == (
             samples - info.get("samples_failed", 0),
             args.modes,
             args.ecsw_tol,
             args.ecsw_tangent_states,
+            not args.no_corners,
         )
         if fits and same:
             return basis, {"offline": "cached", "file": str(cache)}
@@ -433,6 +436,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--warmup", type=int, default=10)
     p.add_argument("--checks", type=int, default=40, help="reference solves along the circle")
     p.add_argument("--held-out", type=int, default=100, help="held-out workspace commands")
+    p.add_argument("--no-corners", action="store_true", help="sample no box corners")
     p.add_argument("--samples", type=int, default=None, help="offline samples (default per mesh)")
     p.add_argument("--modes", type=int, default=ReduceOptions().modes)
     p.add_argument("--ecsw-tol", type=float, default=ReduceOptions().ecsw_tol)

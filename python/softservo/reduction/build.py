@@ -48,6 +48,7 @@ class ReduceOptions:
     ecsw_tol: float = DEFAULT_ECSW_TOL
     seed: int = 0
     ecsw_tangent_states: int = DEFAULT_ECSW_TANGENT_STATES
+    corners: bool = True
 
 
 def pod_basis(snap: Snapshots, modes: int) -> tuple[np.ndarray, np.ndarray]:
@@ -177,7 +178,7 @@ def _reduce(scene: Scene, options: ReduceOptions, progress: Progress | None) -> 
     t0 = time.perf_counter()
     robot = Robot(scene)
     commands = workspace_commands(
-        robot.max_displacement, options.samples, options.seed, robot.cable_names
+        robot.max_displacement, options.samples, options.seed, robot.cable_names, options.corners
     )
     snap = sample_workspace(
         robot, commands, (lambda i, n: progress("sampling", i, n)) if progress else None
@@ -258,6 +259,7 @@ def build_from_snapshots(
             "ecsw_elements": len(elements),
             "ecsw_tangent_states": int(options.ecsw_tangent_states),
             "seed": int(options.seed),
+            "corners": bool(options.corners),
             "sample_seconds": float(t_sample),
             "reduce_seconds": float(time.perf_counter() - t0),
         },

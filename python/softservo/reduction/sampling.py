@@ -1,7 +1,8 @@
 """Offline sampling of a robot's workspace with the full-order model.
 
-Commands are spread over the box [0, max_displacement] of every cable (scrambled Sobol
-points, the zero command first: the gravity-settled shape) and visited along a
+Commands are spread over the box [0, max_displacement] of every cable (the zero command first:
+the gravity-settled shape; the box's corners when there are samples enough; scrambled Sobol
+points inside) and visited along a
 nearest-neighbour path so that every solve starts near its solution. At each equilibrium we
 keep the node displacements and the static responses K⁻¹Haᵀ to unit cable tensions (the
 directions Waa, Wea and J are made of), which the reduced basis must contain.
@@ -33,9 +34,14 @@ class Snapshots:
 
 
 def workspace_commands(
-    max_displacement: np.ndarray, n: int, seed: int, names: list[str]
+    max_displacement: np.ndarray, n: int, seed: int, names: list[str], corners: bool = True
 ) -> np.ndarray:
     """`n` commands in the box [0, max_displacement], the zero command first.
+
+    With `corners` and at least twice as many samples as the box has corners (2^cables), the
+    corners come next: Sobol points fill the inside of the box but none reach its faces, where
+    some cables are let out and the others pulled to their limit (the states farthest from
+    the rest). Scrambled Sobol points make up the rest.
 
     Raises
     ------
@@ -51,9 +57,16 @@ def workspace_commands(
             )
     if n < 2:
         raise ValueError(f"samples must be >= 2, got {n}")
-    sobol = qmc.Sobol(d=len(limits), scramble=True, seed=seed)
-    points = sobol.random_base2(int(np.ceil(np.log2(n))))[: n - 1] * limits
-    return np.vstack([np.zeros(len(limits)), points])
+    d = len(limits)
+    first = [np.zeros((1, d))]
+    if corners and d <= 8 and n >= 2 * 2**d:
+        bits = (np.arange(1, 2**d)[:, None] >> np.arange(d)[None, :]) & 1
+        first.append(bits * limits)
+    head = np.vstack(first)
+    sobol = qmc.Sobol(d=d, scramble=True, seed=seed)
+    rest = n - len(head)
+    points = sobol.random_base2(int(np.ceil(np.log2(max(rest, 1)))))[:rest] * limits
+    return np.vstack([head, points])
 
 
 def nearest_neighbour_path(commands: np.ndarray) -> np.ndarray:
