@@ -31,7 +31,7 @@ from softservo.toml_check import SceneError
 
 #: Defaults of ``softservo reduce`` (docs/reduction.md explains the choice).
 DEFAULT_SAMPLES = 40
-DEFAULT_MODES = 24
+DEFAULT_MODES = 28
 DEFAULT_ECSW_TOL = 5e-3
 #: Training states whose tangent (in the directions of the static responses) ECSW also fits.
 DEFAULT_ECSW_TANGENT_STATES = 0
