@@ -88,6 +88,7 @@ void BackgroundFactorizer::run() {
       const FactorReport r = factorize_tangent(
           model_, TangentState{x_work_, rotation_work_, lambda_work_}, kind_, values_, *work_);
       fell_back_ = r.fell_back;
+      work_->prepare_single();  // here, not on the main thread that takes the factor
     } catch (const std::exception& e) {
       error = e.what();
     }

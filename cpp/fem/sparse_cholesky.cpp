@@ -148,11 +148,7 @@ bool SparseCholesky::factorize(const double* values) {
     throw Error(concat("CHOLMOD factorisation failed (status ", common_->status, ")"));
   }
   factorized_ = (common_->status == CHOLMOD_OK) && L_->minor == L_->n && L_->is_super;
-  if (factorized_ && keep_single_) {
-    const double* x = static_cast<const double*>(L_->x);
-    x_single_.resize(L_->xsize);
-    for (size_t i = 0; i < L_->xsize; ++i) x_single_[i] = static_cast<float>(x[i]);
-  }
+  single_current_ = false;  // converted when first used (prepare_single)
   return factorized_;
 }
 
@@ -254,13 +250,23 @@ void SparseCholesky::backward_in_place(double* y) {
   backward_kernel(L_, static_cast<const double*>(L_->x), y, block_work_);
 }
 
+void SparseCholesky::prepare_single() {
+  if (single_current_ || !factorized_ || !keep_single_) return;
+  const double* x = static_cast<const double*>(L_->x);
+  x_single_.resize(L_->xsize);
+  for (size_t i = 0; i < L_->xsize; ++i) x_single_[i] = static_cast<float>(x[i]);
+  single_current_ = true;
+}
+
 void SparseCholesky::forward_single(ConstRef<VecX> b, VecX& y) {
+  prepare_single();
   for (int k = 0; k < n_; ++k) work_single_[k] = static_cast<float>(b[perm_[k]]);
   forward_kernel(L_, x_single_.data(), work_single_.data(), n_, 1, nullptr, block_work_single_);
   y = work_single_.cast<double>();
 }
 
 void SparseCholesky::backward_single(ConstRef<VecX> z, VecX& x) {
+  prepare_single();
   work_single_ = z.cast<float>();
   backward_kernel(L_, x_single_.data(), work_single_.data(), block_work_single_);
   x.resize(n_);

@@ -68,6 +68,9 @@ class SparseCholesky {
   bool has_single() const { return keep_single_ && factorized_; }
   void forward_single(ConstRef<VecX> b, VecX& y);
   void backward_single(ConstRef<VecX> z, VecX& x);
+  // Makes the single-precision copy of the current factor (the solves above do it on first
+  // use; a factor made on another thread is prepared there).
+  void prepare_single();
 
  private:
   void forward_in_place(double* Y, int ld, int k, const std::vector<int>* reach);
@@ -95,6 +98,7 @@ class SparseCholesky {
   std::vector<double> lower_values_;
   bool keep_single_ = true;
   std::vector<float> x_single_;  // single-precision copy of the supernode values
+  bool single_current_ = false;  // x_single_ is of the current factor
   Eigen::VectorXf work_single_;
   Eigen::MatrixXf block_work_single_;
 };
