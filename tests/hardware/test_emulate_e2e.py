@@ -54,9 +54,14 @@ def test_closed_loop_through_emulate_matches_the_in_process_robot(scene, tmp_pat
         assert done.returncode == 0, done.stderr
         assert_safe_end(emulator, MAX_STEP_TICKS)
         # SIGINT and SIGTERM on the same emulator: each run stops safely and says why
+        # these runs test the signals alone: a marker frame that a loaded machine delays past
+        # lost_stop_after must not end them first (seen at load 9: stopped at step 6)
+        patient = tmp_path / "patient.toml"
+        text = emulator.robot_file.read_text()
+        patient.write_text(text.replace("[markers]\n", "[markers]\nlost_stop_after = 60.0\n", 1))
         for sig, name in ((signal.SIGINT, "SIGINT"), (signal.SIGTERM, "SIGTERM")):
             out = tmp_path / name
-            argv = run_argv(scene, emulator.robot_file, out, "--steps", "400")
+            argv = run_argv(scene, patient, out, "--steps", "400")
             process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
             deadline = time.monotonic() + 90
             while time.monotonic() < deadline:
