@@ -2,18 +2,21 @@
 """Closed-loop and switched runs on built-in scenes with the simulated robot's defaults.
 
 Prints, per scene and controller, the mean error robot − desired, model − robot, the model
-step rate and the model's Newton iterations per control step (docs/experiments.md quotes it).
+step rate (wall and CPU time), the simulated robot's step rate from CPU time and the Newton
+iterations per step of the model and of the simulated robot, all from the run's summary
+(docs/experiments.md quotes it), and the load average at the start and end.
 
-    .venv/bin/python scripts/measure_scenes.py finger diamond --steps 700
+    .venv/bin/python scripts/measure_scenes.py trunk finger diamond --steps 400
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import tempfile
 from pathlib import Path
 
-import numpy as np
 from rich.console import Console
 from rich.table import Table
 
@@ -21,30 +24,31 @@ import softservo
 from softservo.control import ControllerConfig
 from softservo.experiments import PAPER_LOSS, ExperimentSpec, run_experiment
 
-
-class CountingRobot(softservo.Robot):
-    """The FEM model, counting the Newton iterations of each solve."""
-
-    iterations: list[int]
-
-    def set_cable_displacement(self, delta_a: np.ndarray) -> None:
-        super().set_cable_displacement(delta_a)
-        self.iterations.append(int(self.stats.iterations))
+COLUMNS = (
+    ("error mm", "mean_error_mm", "{:.3f}"),
+    ("model−robot mm", "model_mean_error_mm", "{:.3f}"),
+    ("model Hz", "model_step_hz", "{:.0f}"),
+    ("control Hz (CPU)", "control_step_hz_cpu", "{:.0f}"),
+    ("robot Hz (CPU)", "plant_step_hz_cpu", "{:.1f}"),
+    ("model Newton/step", "model_newton_per_step", "{:.2f}"),
+    ("robot Newton/step", "plant_newton_per_step", "{:.2f}"),
+)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("scenes", nargs="+")
     parser.add_argument("--steps", type=int, default=700)
+    parser.add_argument("--json", type=Path, default=None, help="write the summaries here")
     args = parser.parse_args()
     table = Table(title=f"{args.steps} steps, default simulated robot, robot-increment ff")
-    for col in ("scene", "controller", "error mm", "model−robot mm", "model Hz", "Newton/step"):
+    for col in ("scene", "controller", *(c[0] for c in COLUMNS)):
         table.add_column(col, justify="right")
+    print(f"load average at start: {os.getloadavg()}", flush=True)
+    summaries = []
     for name in args.scenes:
         scene = softservo.find_scene(name)
         for controller in ("closed-loop", "switched"):
-            model = CountingRobot(scene)
-            model.iterations = []
             spec = ExperimentSpec(
                 controller=controller,
                 steps=args.steps,
@@ -52,22 +56,21 @@ def main() -> None:
                 config=ControllerConfig(model_feedforward="robot-increment"),
             )
             with tempfile.TemporaryDirectory() as out:
-                result = run_experiment(
-                    spec, scene, Path(out) / "run", model=model, progress=False, plots=False
-                )
+                result = run_experiment(spec, scene, Path(out) / "run", progress=False, plots=False)
             s = result.summary
-            its = model.iterations[-args.steps :]
-            row = (
-                name,
-                controller,
-                f"{s['mean_error_mm']:.3f}",
-                f"{s['model_mean_error_mm']:.3f}",
-                f"{s['model_step_hz']:.0f}",
-                f"{np.mean(its):.2f}" + (f" ({result.error})" if result.error else ""),
-            )
+            summaries.append(s)
+            row = [name, controller]
+            for _, key, fmt in COLUMNS:
+                value = s.get(key)
+                row.append("-" if value is None else fmt.format(value))
+            if result.error:
+                row[-1] += f" ({result.error})"
             print(" | ".join(row), flush=True)
             table.add_row(*row)
     Console().print(table)
+    print(f"load average at end: {os.getloadavg()}", flush=True)
+    if args.json is not None:
+        args.json.write_text(json.dumps(summaries, indent=2) + "\n")
 
 
 if __name__ == "__main__":

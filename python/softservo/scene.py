@@ -86,6 +86,12 @@ class Scene:
         all of them.
     control_allocation : str or None
         The allocation runs use by default (``[control] allocation``: "pinv" or "qp").
+    control_plane : str or None
+        The default path's plane (``[control] plane``: "xy", "yz" or "xz"); None: the plane
+        across gravity.
+    control_radius : float or None
+        The default path's size (m; ``[control] radius`` in the file's length unit); None:
+        the paper's 15 mm.
     """
 
     name: str
@@ -112,6 +118,8 @@ class Scene:
     reduction_file: Path | None = None
     control_axes: tuple[int, ...] = ()
     control_allocation: str | None = None
+    control_plane: str | None = None
+    control_radius: float | None = None
 
     @property
     def unit_scale(self) -> float:
@@ -240,13 +248,17 @@ def _read_reduction(t: TableReader | None, path: Path) -> Path | None:
     return file if file.is_absolute() else path.parent / file
 
 
-def _read_control(t: TableReader | None, n_effectors: int) -> dict[str, Any]:
+def _read_control(t: TableReader | None, n_effectors: int, scale: float) -> dict[str, Any]:
     if t is None:
         return {}
-    t.reject_unknown(("axes", "allocation"))
+    t.reject_unknown(("axes", "allocation", "plane", "radius"))
     out: dict[str, Any] = {}
     if t.has("allocation"):
         out["control_allocation"] = t.string("allocation", choices=("pinv", "qp"))
+    if t.has("plane"):
+        out["control_plane"] = t.string("plane", choices=("xy", "yz", "xz"))
+    if t.has("radius"):
+        out["control_radius"] = t.number("radius", positive=True) * scale
     if t.has("axes"):
         try:
             out["control_axes"] = parse_axes(t.table["axes"], 3 * n_effectors)
@@ -306,7 +318,7 @@ def parse_scene(text: str, path: Path, name: str | None = None) -> Scene:
         plant=plant,
         sensor=sensor,
         reduction_file=_read_reduction(top.subtable("reduction"), path),
-        **_read_control(top.subtable("control"), len(effectors)),
+        **_read_control(top.subtable("control"), len(effectors), scale),
     )
 
 

@@ -38,8 +38,8 @@ def add_path_arguments(parser: argparse.ArgumentParser) -> None:
         "row per step (default circle)",
     )
     parser.add_argument(
-        "--radius", type=positive_float, default=15.0, help="path size, mm: circle radius, "
-        "figure-eight half-width, line half-length (15)",
+        "--radius", type=positive_float, default=None, help="path size, mm: circle radius, "
+        "figure-eight half-width, line half-length (default: the scene's, else 15)",
     )  # fmt: skip
     parser.add_argument(
         "--period", type=positive_int, default=191, help="steps per revolution (191)"
@@ -48,7 +48,7 @@ def add_path_arguments(parser: argparse.ArgumentParser) -> None:
         "--plane",
         choices=("xy", "yz", "xz"),
         default=None,
-        help="plane of the path (default: the one across gravity)",
+        help="plane of the path (default: the scene's, else the one across gravity)",
     )
     parser.add_argument(
         "--normal", type=vector3, default=None, metavar="X,Y,Z", help="or the plane's normal"
@@ -89,7 +89,7 @@ def path_spec(args: argparse.Namespace, n_dofs: int | None = None) -> Trajectory
         except ValueError as err:
             raise ValueError(f"--axes {args.control_axes!r}: {err}") from None
     return TrajectorySpec(
-        radius=args.radius * 1e-3,
+        radius=None if args.radius is None else args.radius * 1e-3,
         period_steps=args.period,
         lift=None if args.lift is None else args.lift * 1e-3,
         kind=kind,

@@ -145,7 +145,7 @@ def make_path(
     A line runs along the first in-plane world axis, or along the first servoed coordinate
     ``axes`` names when that lies in the plane.
     """
-    r, n = spec.radius, spec.normal
+    r, n = spec.size, spec.normal
     if spec.kind == "circle":
         return Circle(r, spec.period_steps, centre=centre, plane=plane, normal=n)
     if spec.kind == "figure8":
@@ -182,15 +182,19 @@ def circle_tension(
     points: int = CHECK_POINTS,
     allocator: Allocator | None = None,
     on_point: Callable[[int, int], None] | None = None,
+    initial_command: np.ndarray | None = None,
 ) -> tuple[float, float]:
     """Drive the model through points of ``circle``; smallest tension and largest reach error.
 
+    The model starts from ``initial_command`` (the run's first input; default zero).
     ``on_point(i, n)`` is called before each of the n points (for a progress display).
     Leaves the model reset (cables at zero). Raises the model's error (e.g.
     `softservo.InfeasibleCommandError` for a cable beyond its limit) if it cannot get there,
     and `PathOutsideWorkspaceError` naming the points it cannot reach.
     """
     predictor = SimulationPredictor(model, with_tension=True)
+    if initial_command is not None:
+        predictor.reset(initial_command)
     allocator = allocator if allocator is not None else PseudoInverseAllocation()
     start = predictor.state().effector
     steps = check_points(circle, points)
@@ -250,6 +254,7 @@ def default_circle(
     on_progress: Callable[[str], None] | None = None,
     allocator: Allocator | None = None,
     axes: tuple[int, ...] = (),
+    initial_command: np.ndarray | None = None,
 ) -> CircleChoice:
     """The path of `spec` on `model`, checked; without a lift, raised until it passes.
 
@@ -258,8 +263,8 @@ def default_circle(
     model : ModelRobot
         The controller's model, full effector vector (reset first, and left reset).
     spec : TrajectorySpec, optional
-        Path kind, size, plane, centre, approach; a given ``lift`` is used as is (and still
-        checked).
+        Path kind, size, plane, centre, approach (the model's scene fills in the size and
+        plane it leaves open); a given ``lift`` is used as is (and still checked).
     on_progress : callable, optional
         Called with a line saying which lift and point is being tried (this can take
         minutes on a soft or heavy robot).
@@ -268,6 +273,8 @@ def default_circle(
         ``spec.min_tension`` of every cable only under the pseudo-inverse.
     axes : tuple of int
         Servoed entries of the effector vector (() = all).
+    initial_command : numpy.ndarray, optional
+        The run's first input (m; default zero): the check starts the model there.
 
     Raises
     ------
@@ -276,7 +283,7 @@ def default_circle(
     UnreachableCircleError
         When no lift up to 30 mm keeps every cable at ``spec.min_tension``.
     """
-    spec = spec if spec is not None else TrajectorySpec()
+    spec = (spec if spec is not None else TrajectorySpec()).for_scene(getattr(model, "scene", None))
     allocator = allocator if allocator is not None else PseudoInverseAllocation()
     demand_tension = isinstance(allocator, PseudoInverseAllocation)
     model.reset()
@@ -300,7 +307,11 @@ def default_circle(
 
         try:
             tension, reach = circle_tension(
-                checked_model, checked, allocator=allocator, on_point=on_point
+                checked_model,
+                checked,
+                allocator=allocator,
+                on_point=on_point,
+                initial_command=initial_command,
             )
         except PathOutsideWorkspaceError as exc:
             model.reset()

@@ -13,6 +13,7 @@ summary saying so instead of running on for minutes. A run has diverged when
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import numpy as np
@@ -100,6 +101,8 @@ class LimitedRobot:
         The cables the last command was clamped on.
     sent : numpy.ndarray or None
         The last command as sent.
+    send_cpu : float
+        CPU seconds of the wrapped robot's last ``send`` (the simulated robot's solve).
 
     Examples
     --------
@@ -125,6 +128,7 @@ class LimitedRobot:
         self.names = names if len(names) == n else [str(i) for i in range(n)]
         self.clamped: list[str] = []
         self.sent: np.ndarray | None = None
+        self.send_cpu = 0.0
 
     @property
     def n_actuators(self) -> int:
@@ -151,7 +155,11 @@ class LimitedRobot:
         sent = np.clip(command, self.lower, self.upper)
         self.clamped = [n for n, c, s in zip(self.names, command, sent, strict=True) if c != s]
         self.sent = sent
-        self.robot.send(sent)
+        t0 = time.process_time()
+        try:
+            self.robot.send(sent)
+        finally:
+            self.send_cpu = time.process_time() - t0
 
     def __getattr__(self, name: str) -> Any:
         # truth(), true_jacobian() and the like stay the wrapped robot's.

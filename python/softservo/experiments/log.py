@@ -14,7 +14,7 @@ cut short by an interruption is ignored.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
@@ -38,6 +38,15 @@ _VECTORS = (
     "model_tension",
     "robot_tension",
 )
+
+
+def _counts(lines: list[dict[str, Any]]) -> dict[str, np.ndarray]:
+    """Per-step solver counts and CPU times (NaN where a line lacks them)."""
+    out = {}
+    for group, key in (("newton", "model"), ("newton", "plant"), ("cpu", "step"), ("cpu", "send")):
+        values = [(line.get(group) or {}).get(key) for line in lines]
+        out[f"{group}_{key}"] = np.array([np.nan if v is None else v for v in values], float)
+    return out
 
 
 def _list(value: np.ndarray | None) -> list[float | None] | None:
@@ -147,6 +156,10 @@ class RunLog:
         ``compliance``, ``allocation``, ``read``, ``send``, ``loop``; ``wait`` when paced).
     deadline_miss : numpy.ndarray or None
         Per step, when the run was paced (``--realtime``).
+    counts : dict of numpy.ndarray
+        Per step, NaN where not logged: ``newton_model`` and ``newton_plant`` (Newton
+        iterations of the model's and the simulated robot's solve this step), ``cpu_step``
+        (CPU seconds of the whole step, all threads) and ``cpu_send`` (of the robot's send).
     """
 
     folder: Path
@@ -159,6 +172,7 @@ class RunLog:
     vectors: dict[str, np.ndarray]
     times: dict[str, np.ndarray]
     deadline_miss: np.ndarray | None
+    counts: dict[str, np.ndarray] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return int(self.step.shape[0])
@@ -199,6 +213,7 @@ class RunLog:
             vectors=vectors,
             times=times,
             deadline_miss=None if misses[0] is None else np.array(misses, dtype=bool),
+            counts=_counts(lines),
         )
 
     @classmethod

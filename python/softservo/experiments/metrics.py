@@ -13,7 +13,12 @@ metric window (steps k >= ``start``, the start-up excluded):
   trajectory did not ask for, ‖(x_{s+1} − x_s) − (d_{s+1} − d_s)‖; the largest over the
   switches (``max_switch_step_mm`` is the plain ‖x_{s+1} − x_s‖ beside it);
 - ``model_step_hz``: 1 / median model time per control step (solve + Ĵ + compliance);
-  ``control_step_hz``: 1 / median whole controller step (model, laws, allocation).
+  ``control_step_hz``: 1 / median whole controller step (model, laws, allocation);
+- ``control_step_hz_cpu``, ``plant_step_hz_cpu``: the same rates from CPU time (all
+  threads; on a shared machine the figure to quote): 1 / median CPU seconds of the step
+  without the robot's send, and of the send (the simulated robot's solve);
+- ``model_newton_per_step``, ``plant_newton_per_step``: mean Newton iterations of the
+  model's and the simulated robot's equilibrium solve per step (a held step counts 0).
 """
 
 from __future__ import annotations
@@ -40,6 +45,21 @@ def _rate(seconds: np.ndarray | None) -> float | None:
         return None
     median = float(np.nanmedian(seconds))
     return 1.0 / median if median > 0 else None
+
+
+def _solver_metrics(log: RunLog, window: np.ndarray) -> dict[str, Any]:
+    """CPU-time rates and Newton iterations per step over the window (where logged)."""
+    counts = log.counts
+    out: dict[str, Any] = {}
+    step, send = counts.get("cpu_step"), counts.get("cpu_send")
+    if step is not None and send is not None and np.isfinite(step[window]).any():
+        out["control_step_hz_cpu"] = _rate(step[window] - send[window])
+        out["plant_step_hz_cpu"] = _rate(send[window])
+    for who in ("model", "plant"):
+        its = counts.get(f"newton_{who}")
+        if its is not None and np.isfinite(its[window]).any():
+            out[f"{who}_newton_per_step"] = float(np.nanmean(its[window]))
+    return out
 
 
 def switch_jumps(log: RunLog) -> list[dict[str, Any]]:
@@ -108,6 +128,7 @@ def summarise(log: RunLog, start: int = 0, switched: bool | None = None) -> dict
         "control_step_hz": _rate(times.get("control")),
         "plant_step_hz": _rate(times.get("send")),
     }
+    summary.update(_solver_metrics(log, all_window))
     tension = log["model_tension"]
     if tension.size and np.isfinite(tension[window]).any():
         summary["model_min_tension_n"] = float(np.nanmin(tension[window]))

@@ -51,8 +51,11 @@ from softservo.experiments.guards import (
 from softservo.experiments.hardware_metrics import hardware_timings
 from softservo.experiments.log import RunLog, StepLog, write_summary
 from softservo.experiments.metrics import summarise
+from softservo.experiments.qp_fallback import FallbackQP
 from softservo.experiments.realtime import Pacer
 from softservo.experiments.run_folder import RunFolder
+from softservo.experiments.slack import rest_slack
+from softservo.experiments.solver_counts import newton_iterations
 from softservo.experiments.spec import ExperimentSpec, format_loss
 from softservo.experiments.stop_signals import StopSignals
 from softservo.hardware.errors import HardwareStop
@@ -61,6 +64,10 @@ from softservo.scene import Scene, check_servo_scene
 
 #: Smallest model tension the constrained allocation keeps (N).
 QP_MIN_TENSION = 0.05
+#: The same for a robot with cables slack at rest, their slack taken up (N): just taut. (At
+#: exactly 0 every such cable starts on its constraint and quadprog, measured on the Trunk,
+#: calls the feasible QP inconsistent.)
+SLACK_MIN_TENSION = 1e-3
 
 
 @dataclass
@@ -91,18 +98,23 @@ class ExperimentResult:
     error: str = ""
 
 
-def make_allocator(kind: str, model: ModelRobot) -> Allocator:
-    """Eq. (11)'s pseudo-inverse ("pinv") or the cable-taut QP ("qp") with the scene's limits."""
+def make_allocator(kind: str, model: ModelRobot, min_tension: float = QP_MIN_TENSION) -> Allocator:
+    """Eq. (11)'s pseudo-inverse ("pinv") or the cable-taut QP ("qp") with the scene's limits.
+
+    ``min_tension`` (N) is the QP's smallest cable tension: `QP_MIN_TENSION`, or
+    `SLACK_MIN_TENSION` for a robot with cables slack at rest, which the run takes up first
+    (`softservo.experiments.slack`).
+    """
     if kind == "pinv":
         return PseudoInverseAllocation()
     if kind == "qp":
         # The Diamond's cables are taut below zero under gravity: no lower displacement bound.
-        limits = ActuatorLimits.for_robot(model, lower=-np.inf, min_tension=QP_MIN_TENSION)
-        return ConstrainedAllocation(limits)
+        limits = ActuatorLimits.for_robot(model, lower=-np.inf, min_tension=min_tension)
+        return FallbackQP(ConstrainedAllocation(limits))
     if kind == "qp-model":
         # The model's input differs from the robot's by the mismatch: tautness, no limits.
-        limits = ActuatorLimits(lower=-np.inf, min_tension=QP_MIN_TENSION)
-        return ConstrainedAllocation(limits, relax_tension=True)
+        limits = ActuatorLimits(lower=-np.inf, min_tension=min_tension)
+        return FallbackQP(ConstrainedAllocation(limits, relax_tension=True))
     raise ValueError(f"allocation must be 'pinv' or 'qp', got {kind!r}")
 
 
@@ -185,7 +197,12 @@ def _run_in_folder(
         allocation = spec.allocation or scene_obj.control_allocation or "pinv"
         axes = spec.trajectory.axes
         axes = tuple(axes if axes is not None else scene_obj.control_axes)
-        allocator = make_allocator(allocation, model)
+        # With the QP, cables slack at rest are taken up first and kept just taut.
+        initial = rest_slack(model) if allocation == "qp" else None
+        if initial is not None and not initial.any():
+            initial = None
+        min_tension = QP_MIN_TENSION if initial is None else SLACK_MIN_TENSION
+        allocator = make_allocator(allocation, model, min_tension)
         if trajectory is None:
             what = "path" if spec.trajectory.is_file else spec.trajectory.kind
             say(f"choosing the {what}")
@@ -195,8 +212,10 @@ def _run_in_folder(
                 lambda text: say(f"choosing the {what}: {text}"),
                 allocator=allocator,
                 axes=axes,
+                initial_command=initial,
             )
         choice = trajectory
+        solving_model = model  # the FEM model itself, for its solver statistics
         if plant is None:
             say("building the simulated robot")
             plant = plant_factory.build_plant(
@@ -207,6 +226,7 @@ def _run_in_folder(
         warnings: list[str] = []
         if not hardware:
             plant = plant_factory.simulated(plant)  # fail now, not at step 0, without truth
+        solving_plant = plant
         if choice.axes:  # servo only these coordinates (an under-actuated robot)
             model, plant = SelectedModel(model, choice.axes), SelectedRobot(plant, choice.axes)
         if not hardware:
@@ -217,13 +237,16 @@ def _run_in_folder(
         out_console.print(f"[yellow]warning:[/] {warning}", highlight=False, soft_wrap=True)
     # With the QP the model's own increments keep its cables taut too (an over-actuated
     # model under the pseudo-inverse lets antagonists go slack, and its Ĵ assumes them taut).
-    model_allocator = make_allocator("qp-model", model) if allocation == "qp" else None
+    model_allocator = make_allocator("qp-model", model, min_tension) if allocation == "qp" else None
     controller = make_controller(
         spec.controller, model, spec.config, allocator, model_allocator=model_allocator
     )
+    if initial is not None:
+        controller.reset(initial)  # robot and model inputs start with the slack taken up
     upper = np.asarray(getattr(model, "max_displacement", np.inf), dtype=np.float64)
     robot = LimitedRobot(plant, -upper, upper, getattr(model, "cable_names", ()))
-    guard = DivergenceGuard(divergence_threshold(spec.trajectory.radius), upper, robot.names)
+    size = choice.size if np.isfinite(choice.size) else spec.trajectory.size
+    guard = DivergenceGuard(divergence_threshold(size), upper, robot.names)
     loop = ServoLoop(robot, controller, choice.trajectory)
     metadata = {
         "softservo_run": 1,
@@ -260,7 +283,14 @@ def _run_in_folder(
                 if not hardware:
                     truth = plant_factory.truth_of(plant)
                     tension = plant_factory.true_tension(plant)
+                cpu0 = time.process_time()
                 record = loop.step()
+                extra["cpu"] = {"step": time.process_time() - cpu0, "send": robot.send_cpu}
+                extra["newton"] = {
+                    # no model solve this step (held): no iterations
+                    "model": newton_iterations(solving_model) if record.times["model_solve"] else 0,
+                    "plant": newton_iterations(solving_plant),
+                }
                 compute = record.times["read"] + record.times["control"]
                 if hardware:
                     # on hardware the whole period counts: marker read, control, bus
@@ -306,6 +336,8 @@ def _run_in_folder(
         "model_feedforward": spec.config.model_feedforward,
         "allocation": allocation,
         "circle": choice.to_dict(),
+        "initial_command_mm": None if initial is None else (initial * 1e3).tolist(),
+        "qp_min_tension_n": min_tension if allocation == "qp" else None,
         "wall_time_s": time.perf_counter() - started,
         "interrupted": interrupted,
         "stopped_by": signals.received,

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import itertools
 import re
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 from softservo.control import CONTROLLERS, ControllerConfig
@@ -64,6 +64,8 @@ def format_loss(loss: tuple[tuple[int, int], ...]) -> str:
     return ",".join(f"{a}:{b}" for a, b in loss) or "none"
 
 
+#: The paper's circle radius (m), the path size of a scene that sets no ``[control] radius``.
+DEFAULT_RADIUS = 0.015
 #: Path kinds of `TrajectorySpec` (``softservo run --path``); any other value is a CSV file.
 PATH_KINDS = ("circle", "line", "figure8", "point")
 
@@ -74,9 +76,10 @@ class TrajectorySpec:
 
     Attributes
     ----------
-    radius : float
-        Size (m): the circle's radius, the figure-eight's half-width, the line's half-length
-        (the paper: a 15 mm circle).
+    radius : float or None
+        Size (m): the circle's radius, the figure-eight's half-width, the line's half-length;
+        None: the scene's ``[control] radius``, else `DEFAULT_RADIUS` (the paper's 15 mm
+        circle). `for_scene` fills it in.
     period_steps : int
         Steps per revolution, eight or back-and-forth traverse (the paper: 191).
     lift : float or None
@@ -91,7 +94,8 @@ class TrajectorySpec:
         One of `PATH_KINDS`, or the path of a CSV file of waypoints (columns x, y, z in mm,
         one row per step; see `softservo.control.Waypoints.from_csv`), taken as is.
     plane : {"xy", "yz", "xz"} or None
-        Plane of the path; None: the plane across gravity (xy for the Diamond).
+        Plane of the path; None: the scene's ``[control] plane``, else the plane across
+        gravity (xy for the Diamond).
     normal : tuple of float or None
         The plane's normal instead of ``plane``.
     centre : tuple of float or None
@@ -101,7 +105,7 @@ class TrajectorySpec:
         default).
     """
 
-    radius: float = 0.015
+    radius: float | None = None
     period_steps: int = 191
     lift: float | None = None
     min_tension: float = 0.1
@@ -113,7 +117,7 @@ class TrajectorySpec:
     axes: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
-        if not self.radius > 0:
+        if self.radius is not None and not self.radius > 0:
             raise ValueError(f"radius must be > 0, got {self.radius:g}")
         if self.period_steps < 2:
             raise ValueError(f"period_steps must be >= 2, got {self.period_steps}")
@@ -136,6 +140,29 @@ class TrajectorySpec:
     def is_file(self) -> bool:
         """Whether the path is a CSV file of waypoints."""
         return self.kind not in PATH_KINDS
+
+    @property
+    def size(self) -> float:
+        """The radius (m), `DEFAULT_RADIUS` when none is set."""
+        return DEFAULT_RADIUS if self.radius is None else float(self.radius)
+
+    def for_scene(self, scene: object | None) -> TrajectorySpec:
+        """Return the path with the scene's defaults (``[control] radius``, ``plane``) filled in.
+
+        Examples
+        --------
+        >>> from softservo import find_scene
+        >>> spec = TrajectorySpec().for_scene(find_scene("diamond"))
+        >>> spec.radius, spec.plane
+        (0.015, None)
+        """
+        radius = self.radius
+        if radius is None:
+            radius = getattr(scene, "control_radius", None) or DEFAULT_RADIUS
+        plane = self.plane
+        if plane is None and self.normal is None:
+            plane = getattr(scene, "control_plane", None)
+        return replace(self, radius=float(radius), plane=plane)
 
 
 @dataclass(frozen=True)
