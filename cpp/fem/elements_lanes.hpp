@@ -1,5 +1,6 @@
-// Four elements at a time: one AVX register (Eigen::Array4d) per scalar of a 3 x 3 matrix.
-// Shared by the SIMD force loop (elements_simd.cpp) and the SIMD tangent (elements_tangent.cpp).
+// Four elements at a time: one AVX register (Eigen::Array4d) per scalar of a 3 x 3 matrix,
+// for the SIMD tangent (elements_tangent.cpp). The force loop (elements_simd.cpp) keeps its
+// own inline copies: built on these helpers it ran 1.4-2x slower (measured).
 #pragma once
 
 #include <Eigen/Core>

@@ -1,15 +1,62 @@
 #include "fem/elements_simd.hpp"
 
-#include "fem/elements_lanes.hpp"
-
 namespace fem {
-using namespace lanes;  // NOLINT: the lane types of elements_lanes.hpp
+namespace {
+
+using Lane = Eigen::Array4d;  // one value for each of four elements
+using Mask = Eigen::Array<bool, 4, 1>;
+
+struct Mat3L {
+  Lane a[3][3];
+};
+
+// C = A^T B.
+inline Mat3L transpose_times(const Mat3L& A, const Mat3L& B) {
+  Mat3L C;
+  for (int i = 0; i < 3; ++i) {
+    for (int k = 0; k < 3; ++k)
+      C.a[i][k] = A.a[0][i] * B.a[0][k] + A.a[1][i] * B.a[1][k] + A.a[2][i] * B.a[2][k];
+  }
+  return C;
+}
+
+inline Mat3L rotation_of(const Lane& w, const Lane& x, const Lane& y, const Lane& z) {
+  Mat3L R;
+  R.a[0][0] = 1 - 2 * (y * y + z * z);
+  R.a[0][1] = 2 * (x * y - z * w);
+  R.a[0][2] = 2 * (x * z + y * w);
+  R.a[1][0] = 2 * (x * y + z * w);
+  R.a[1][1] = 1 - 2 * (x * x + z * z);
+  R.a[1][2] = 2 * (y * z - x * w);
+  R.a[2][0] = 2 * (x * z - y * w);
+  R.a[2][1] = 2 * (y * z + x * w);
+  R.a[2][2] = 1 - 2 * (x * x + y * y);
+  return R;
+}
+
+}  // namespace
 
 int corotational_block(const Model& m, const Points& x, Eigen::Quaterniond* q, int first,
                        Points& f_int, double& energy) {
-  // F = Ds Dm^-1 for the four elements.
-  const Mat3L D = gather_dm_inv(m, first);
-  const Mat3L F = deformation_gradient(m, x, first, D);
+  // Gather F = Ds Dm^-1 for the four elements.
+  Mat3L Ds, D;
+  for (int l = 0; l < 4; ++l) {
+    const int e = first + l;
+    const int* v = m.tets.col(e).data();
+    for (int j = 0; j < 3; ++j) {
+      for (int c = 0; c < 3; ++c) Ds.a[c][j][l] = x(c, v[j + 1]) - x(c, v[0]);
+    }
+    const Mat3& Dm = m.Dm_inv[e];
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) D.a[i][j][l] = Dm(i, j);
+    }
+  }
+  Mat3L F;
+  for (int c = 0; c < 3; ++c) {
+    for (int k = 0; k < 3; ++k) {
+      F.a[c][k] = Ds.a[c][0] * D.a[0][k] + Ds.a[c][1] * D.a[1][k] + Ds.a[c][2] * D.a[2][k];
+    }
+  }
   const Lane det = F.a[0][0] * (F.a[1][1] * F.a[2][2] - F.a[1][2] * F.a[2][1]) -
                    F.a[0][1] * (F.a[1][0] * F.a[2][2] - F.a[1][2] * F.a[2][0]) +
                    F.a[0][2] * (F.a[1][0] * F.a[2][1] - F.a[1][1] * F.a[2][0]);
