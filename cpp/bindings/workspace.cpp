@@ -105,6 +105,10 @@ Every attribute is validated by the core when set.)doc");
       .def_readonly("residual", &fem::SolveStats::residual)
       .def_readonly("constraint", &fem::SolveStats::constraint)
       .def_readonly("tangent_consistent", &fem::SolveStats::tangent_consistent)
+      .def_readonly("globalized", &fem::SolveStats::globalized,
+                    "The globalised Newton solved (plain Newton did not, or always).")
+      .def_readonly("shift", &fem::SolveStats::shift,
+                    "Globalised Newton: the tangent's shift at exit (0 = exact Newton).")
       .def_readonly("t_elements", &fem::SolveStats::t_elements)
       .def_readonly("t_assembly", &fem::SolveStats::t_assembly)
       .def_readonly("t_factor", &fem::SolveStats::t_factor)
@@ -158,6 +162,26 @@ tensions, the tangent K and its factor. Several workspaces may share one model.)
             return ws.stats;
           },
           py::arg("force"), "Tensions (N, >= 0) of every cable; solves equilibrium.")
+      .def(
+          "tangent_product",
+          [](fem::Workspace& ws, const Array& v) {
+            // K v for the exact tangent at the current state (free DOFs): for checks of the
+            // residual's derivative.
+            const fem::Model& m = *ws.model;
+            const fem::VecX x = to_vector(v, m.n_free, "tangent direction");
+            fem::assemble_tangent(m, ws, fem::TangentKind::Consistent);
+            fem::VecX y = fem::VecX::Zero(m.n_free);
+            for (int c = 0; c < m.n_free; ++c) {
+              for (int k = m.K_colptr[c]; k < m.K_colptr[c + 1]; ++k) {
+                const int r = m.K_rowidx[k];
+                y[r] += ws.K_values[k] * x[c];
+                if (r != c) y[c] += ws.K_values[k] * x[r];
+              }
+            }
+            return vector_array(y);
+          },
+          py::arg("v"),
+          "K v (free DOFs) for the exact tangent at the current state, cables included.")
       .def(
           "set_load_scale", [](fem::Workspace& ws, double s) { fem::set_load_scale(ws, s); },
           "Gravity multiplier for the next solve (1 = full gravity).")

@@ -10,6 +10,7 @@
 #include "fem/compliance.hpp"
 #include "fem/elements.hpp"
 #include "fem/errors.hpp"
+#include "fem/globalized.hpp"
 #include "fem/newton.hpp"
 #include "fem/tangent.hpp"
 
@@ -145,50 +146,82 @@ bool retryable(const Error& e) {
   return dynamic_cast<const ConvergenceError*>(&e) || dynamic_cast<const InvertedElementError*>(&e);
 }
 
-// Reaches the target commands through intermediate ones after a failed direct attempt.
-void solve_bisected(const Model& m, Workspace& ws, const Points& x0, const VecX& lambda0) {
+// One attempt at the current commands from the current state.
+void attempt(const Model& m, Workspace& ws, bool global) {
+  if (global) {
+    globalized_iterations(m, ws);
+  } else {
+    newton_iterations(m, ws);
+  }
+}
+
+void restore(Workspace& ws, const Points& x, const VecX& lambda) {
+  ws.x = x;
+  ws.lambda = lambda;
+  ws.state_evaluated = false;
+  ws.factor_current = false;
+}
+
+// Reaches the target commands through intermediate ones from the last equilibrium (x0,
+// lambda0) after a failed direct attempt: the command increment halves after a failure (at
+// most settings.max_bisections times) and doubles after a success.
+void solve_substepped(const Model& m, Workspace& ws, const Points& x0, const VecX& lambda0,
+                      bool global) {
   const VecX target_delta = ws.delta_cmd, target_lambda = ws.lambda_cmd;
   const double target_load = ws.load_scale;
   const VecX start_delta = ws.solved_delta_cmd, start_lambda = ws.solved_lambda_cmd;
   const double start_load = ws.solved_load_scale;
-  struct Leg {
-    double from, to;
-    int depth;
-  };
-  std::vector<Leg> legs{{0.5, 1.0, 1}, {0.0, 0.5, 1}};
+  const double smallest = std::ldexp(1.0, -ws.settings.max_bisections);
   Points x_good = x0;
   VecX lambda_good = lambda0;
   int iterations = ws.stats.iterations;
-  ws.stats.bisections = 1;
-  while (!legs.empty()) {
-    const Leg leg = legs.back();
-    legs.pop_back();
-    ws.delta_cmd = start_delta + leg.to * (target_delta - start_delta);
-    ws.lambda_cmd = start_lambda + leg.to * (target_lambda - start_lambda);
-    ws.load_scale = start_load + leg.to * (target_load - start_load);
+  double done = 0.0, step = 0.5;
+  ws.stats.bisections = 0;
+  while (done < 1.0) {
+    const double to = std::min(1.0, done + step);
+    ws.delta_cmd = start_delta + to * (target_delta - start_delta);
+    ws.lambda_cmd = start_lambda + to * (target_lambda - start_lambda);
+    ws.load_scale = start_load + to * (target_load - start_load);
     try {
-      newton_iterations(m, ws);
+      attempt(m, ws, global);
       iterations += ws.stats.iterations;
+      ws.stats.bisections += 1;
       x_good = ws.x;
       lambda_good = ws.lambda;
+      done = to;
+      step = std::min(2.0 * step, 1.0);
     } catch (const Error& e) {
-      ws.x = x_good;
-      ws.lambda = lambda_good;
-      ws.state_evaluated = false;
-      ws.factor_current = false;
-      if (!retryable(e) || leg.depth >= ws.settings.max_bisections) {
+      restore(ws, x_good, lambda_good);
+      if (!retryable(e) || step <= smallest) {
         ws.delta_cmd = target_delta;
         ws.lambda_cmd = target_lambda;
         ws.load_scale = target_load;
         throw;
       }
-      ws.stats.bisections += 1;
-      const double mid = 0.5 * (leg.from + leg.to);
-      legs.push_back({mid, leg.to, leg.depth + 1});
-      legs.push_back({leg.from, mid, leg.depth + 1});
+      step *= 0.5;
     }
   }
   ws.stats.iterations = iterations;
+}
+
+// After a failed direct attempt. `always`: sub-steps of the globalised Newton. Otherwise
+// sub-steps of plain Newton (its linearly converging PSD stand-in is measured to reach more
+// Trunk commands than the globalised Newton's legs), and, if they fail, the globalised Newton
+// at the target as a last resort (globalization on_failure).
+void solve_harder(const Model& m, Workspace& ws, bool always) {
+  const bool last_resort = ws.settings.globalization == Globalization::OnFailure;
+  if (always || ws.settings.max_bisections > 0) {
+    try {
+      solve_substepped(m, ws, ws.x_start, ws.lambda_start, always);
+      return;
+    } catch (const Error& e) {
+      restore(ws, ws.x_start, ws.lambda_start);
+      if (always || !last_resort || !retryable(e)) throw;
+    }
+  }
+  const int substeps = ws.stats.bisections;
+  globalized_iterations(m, ws);
+  ws.stats.bisections = substeps;
 }
 
 }  // namespace
@@ -200,6 +233,8 @@ const SolveStats& solve_equilibrium(const Model& m, Workspace& ws) {
   ws.stats.factorizations = 0;
   ws.stats.bisections = 0;
   ws.stats.roundoff_accepted = false;
+  ws.stats.globalized = false;
+  ws.stats.shift = 0.0;
   ws.stats.clear_times();
   ws.factor_age += 1;
   ws.x_start = ws.x;
@@ -215,22 +250,24 @@ const SolveStats& solve_equilibrium(const Model& m, Workspace& ws) {
       ws.factor_current = false;  // the factor is of the old state, not the predicted one
     }
   }
+  const bool global = ws.settings.globalization == Globalization::Always;
   try {
-    newton_iterations(m, ws);
+    attempt(m, ws, global);
   } catch (const Error& e) {
-    ws.x = ws.x_start;
-    ws.lambda = ws.lambda_start;
-    ws.state_evaluated = false;
-    ws.factor_current = false;
-    if (!retryable(e) || ws.settings.max_bisections <= 0) {
+    restore(ws, ws.x_start, ws.lambda_start);
+    const auto* ce = dynamic_cast<const ConvergenceError*>(&e);
+    const int failed_iterations = ce ? ce->iteration() : 0;
+    const bool more = ws.settings.globalization != Globalization::Off && !global;
+    if (!retryable(e) || (!more && ws.settings.max_bisections <= 0)) {
       refresh_state(m, ws);
       throw;
     }
     try {
-      solve_bisected(m, ws, ws.x_start, ws.lambda_start);
+      solve_harder(m, ws, global);
+      ws.stats.iterations += failed_iterations;  // the work of the failed first attempt too
     } catch (const ConvergenceError& e) {
       refresh_state(m, ws);
-      // Every sub-step failed: the command is unreachable or unstable. Name it.
+      // Every attempt failed: the command is unreachable or unstable. Name it.
       throw ConvergenceError(concat(e.what(), " (", describe_command(m, ws), ", after ",
                                     ws.stats.bisections, " sub-steps)"),
                              e.iteration());

@@ -1,11 +1,13 @@
 #include "fem/lcp.hpp"
 
 #include <Eigen/Cholesky>
+#include <Eigen/LU>
 #include <cmath>
 
 namespace fem {
 
-int solve_lcp(ConstRef<MatX> W, ConstRef<VecX> b, SmallVec& l, std::vector<char>& active) {
+int solve_lcp(ConstRef<MatX> W, ConstRef<VecX> b, SmallVec& l, std::vector<char>& active,
+              bool definite) {
   const int k = static_cast<int>(b.size());
   if (static_cast<int>(active.size()) != k) active.assign(k, 0);
   l.setZero(k);
@@ -26,9 +28,18 @@ int solve_lcp(ConstRef<MatX> W, ConstRef<VecX> b, SmallVec& l, std::vector<char>
         ba[i] = -b[idx[i]];
         for (int j = 0; j < na; ++j) Waa(i, j) = W(idx[i], idx[j]);
       }
-      Eigen::LDLT<SmallMat> ldlt(Waa);
-      if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0)) return -1;
-      const SmallVec la = ldlt.solve(ba);
+      SmallVec la;
+      if (definite) {
+        Eigen::LDLT<SmallMat> ldlt(Waa);
+        if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0)) return -1;
+        la = ldlt.solve(ba);
+      } else {
+        // Only nonsingular: an LU with full pivoting (LDLT's pivoting assumes semi-definite).
+        Eigen::FullPivLU<SmallMat> lu(Waa);
+        lu.setThreshold(1e-12);
+        if (!lu.isInvertible()) return -1;
+        la = lu.solve(ba);
+      }
       for (int i = 0; i < na; ++i) l[idx[i]] = la[i];
     }
     SmallVec w = b;

@@ -10,7 +10,10 @@ namespace fem {
 
 // Murty's least-index principal pivoting, finite for positive definite W. `active` holds the
 // indices with l > 0 (warm start on entry, result on exit). Returns the pivots taken, or -1
-// if W restricted to an active set was singular.
-int solve_lcp(ConstRef<MatX> W, ConstRef<VecX> b, SmallVec& l, std::vector<char>& active);
+// if W restricted to an active set was singular (with `definite`: not positive definite).
+// Without `definite` (W = Ha K^-1 Ha^T of an indefinite K) the pivoting is not guaranteed to
+// terminate; it is bounded and then returns -1 too.
+int solve_lcp(ConstRef<MatX> W, ConstRef<VecX> b, SmallVec& l, std::vector<char>& active,
+              bool definite = true);
 
 }  // namespace fem

@@ -133,6 +133,14 @@ const std::vector<Entry>& entries() {
       FEM_BOOL(background_wait,
                "background: Waa, Wea and J (fresh=False) wait for the worker's factor of the "
                "previous equilibrium, so it is at most one equilibrium old"),
+      Entry{{"globalization", SettingType::Choice, globalization_names(),
+             "when the globalised Newton (exact tangent, inertia-corrected shift, command "
+             "sub-steps) solves: after plain Newton fails, always, or never (docs/fem.md)"},
+            [](const SolverSettings& s) { return SettingValue(name_of(s.globalization)); },
+            [](SolverSettings& s, const SettingValue& v) {
+              s.globalization = static_cast<Globalization>(choice_index(
+                  "globalization", globalization_names(), as_choice("globalization", v)));
+            }},
   };
   return table;
 }
@@ -167,6 +175,9 @@ void validate(const SolverSettings& s) {
   }
   if (!(s.reuse_contraction > 0 && s.reuse_contraction < 1)) {
     throw InputError(concat("reuse_contraction must be in (0, 1), got ", s.reuse_contraction));
+  }
+  if (static_cast<unsigned>(s.globalization) >= globalization_names().size()) {
+    throw InputError("globalization is not a Globalization");
   }
   if (s.reuse_max_age < 0) {
     throw InputError(concat("reuse_max_age must be >= 0, got ", s.reuse_max_age));
@@ -214,6 +225,11 @@ const std::vector<std::string>& tangent_names() {
   return names;
 }
 
+const std::vector<std::string>& globalization_names() {
+  static const std::vector<std::string> names{"on_failure", "always", "off"};
+  return names;
+}
+
 FactorPolicy factor_policy_from_name(const std::string& name) {
   return static_cast<FactorPolicy>(choice_index("factor policy", factor_policy_names(), name));
 }
@@ -224,6 +240,10 @@ TangentKind tangent_from_name(const std::string& name) {
 
 const std::string& name_of(FactorPolicy p) {
   return factor_policy_names().at(static_cast<size_t>(p));
+}
+
+const std::string& name_of(Globalization g) {
+  return globalization_names().at(static_cast<size_t>(g));
 }
 
 const std::string& name_of(TangentKind k) { return tangent_names().at(static_cast<size_t>(k)); }

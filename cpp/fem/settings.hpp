@@ -19,6 +19,13 @@ enum class FactorPolicy {
   Background,  // like Reuse, but a worker thread refactorises at each new equilibrium
 };
 
+// When the globalised Newton (globalized.hpp) is used instead of plain Newton.
+enum class Globalization {
+  OnFailure,  // after plain Newton fails on a command (the fast path stays as it is)
+  Always,     // for every solve (robots whose exact tangent is indefinite under load)
+  Off,        // never: failures are only retried by bisecting the command
+};
+
 struct SolverSettings {
   double rtol = 1e-6;  // |r| <= rtol * |f_ext| and |delta - delta_cmd| <= rtol * L0
   int max_iterations = 40;
@@ -33,6 +40,7 @@ struct SolverSettings {
   bool mixed_precision = true;        // modified Newton solves on a single-precision factor
   bool simd_elements = true;          // corotational elements four at a time
   bool background_wait = false;       // Background: J waits for the previous equilibrium's factor
+  Globalization globalization = Globalization::OnFailure;
 };
 
 // Throws InputError naming the first setting out of its range; allocates nothing otherwise.
@@ -63,9 +71,11 @@ void set_setting(SolverSettings& s, const std::string& name, const SettingValue&
 // Names of the choices of an enum setting, and the conversions.
 const std::vector<std::string>& factor_policy_names();
 const std::vector<std::string>& tangent_names();
+const std::vector<std::string>& globalization_names();
 FactorPolicy factor_policy_from_name(const std::string& name);
 TangentKind tangent_from_name(const std::string& name);
 const std::string& name_of(FactorPolicy p);
 const std::string& name_of(TangentKind k);
+const std::string& name_of(Globalization g);
 
 }  // namespace fem

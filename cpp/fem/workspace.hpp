@@ -10,6 +10,7 @@
 #include "fem/anderson.hpp"
 #include "fem/background.hpp"
 #include "fem/corotational.hpp"
+#include "fem/indefinite_factor.hpp"
 #include "fem/model.hpp"
 #include "fem/predictor.hpp"
 #include "fem/settings.hpp"
@@ -28,6 +29,8 @@ struct SolveStats {
   double residual = 0.0;           // relative residual |r| / |f_ext| at exit
   double constraint = 0.0;         // max |delta - delta_cmd| / L0 over taut displacement cables
   bool tangent_consistent = true;  // false if the last factor used the PSD fallback
+  bool globalized = false;         // the globalised Newton ran (plain Newton did not converge)
+  double shift = 0.0;              // globalised Newton: the tangent's shift sigma at exit
   double t_elements = 0, t_assembly = 0, t_factor = 0, t_solve = 0, t_compliance = 0;
   std::vector<double> history;  // max(residual, constraint) at each iteration of the last leg
   void clear_times() { t_elements = t_assembly = t_factor = t_solve = t_compliance = 0; }
@@ -96,6 +99,13 @@ struct Workspace {
   bool double_solves = false;  // this solve stagnated on the single-precision factor
   PathPredictor predictor;
   VecX anderson_z, anderson_g;
+
+  // Globalised Newton (globalized.cpp): the LDL^T of the shifted exact tangent K + sigma D,
+  // D (mass-proportional, scaled so that sigma = 1 doubles the mean stiffness diagonal) and
+  // the shift the last solve ended with.
+  IndefiniteFactor indefinite;
+  VecX shift_diag;
+  double shift = 0.0;
 
   int n_actuators() const { return model->n_actuators(); }
   int n_effector_dofs() const { return model->n_effector_dofs(); }
