@@ -55,3 +55,26 @@ def test_trunk_cable_pulls_reach_equilibrium(trunk):
         assert trunk.stats.residual <= trunk.workspace.rtol or trunk.stats.roundoff_accepted
     assert trunk.cable_tension()[4] > 0.5
     trunk.reset()
+
+
+@pytest.mark.slow
+def test_trunk_command_at_every_limit_is_a_clear_error(trunk):
+    # All eight antagonistic cables at their limits (70 and 40 mm): no equilibrium is found
+    # (docs/fem.md, "Globalised Newton"); the error names every cable's command, and the robot
+    # stays at its last equilibrium.
+    trunk.reset()
+    settled = trunk.effector_position().copy()
+    ws = trunk.workspace
+    ws.globalization = "off"
+    ws.max_bisections = 1
+    try:
+        with pytest.raises(
+            softservo._fem.ConvergenceError,
+            match=r"no equilibrium.*command: cable 'cableL0' 70 mm, .*cable 'cableS3' 40 mm",
+        ):
+            trunk.set_cable_displacement(trunk.max_displacement)
+        assert np.allclose(trunk.effector_position(), settled, atol=1e-9)
+    finally:
+        ws.globalization = "on_failure"
+        ws.max_bisections = 8
+        trunk.reset()
