@@ -24,6 +24,13 @@ def test_reduce_writes_a_model_and_reports_its_cost(tmp_path, capsys):
     assert load_basis(out).modes == 6
 
 
+def test_reduce_tells_the_scene_table_to_add(tmp_path, capsys):
+    out = tmp_path / "table.npz"
+    args = ["reduce", "diamond", "--out", str(out), "--samples", "4", "--modes", "4", "--quiet"]
+    assert main(args) == 0
+    assert f'[reduction] file = "{out}"' in capsys.readouterr().out.replace("\n", "")
+
+
 @pytest.mark.parametrize(
     ("extra", "message"),
     [

@@ -102,5 +102,6 @@ def main(args: argparse.Namespace) -> int:
     for row in rows:
         table.add_row(*row)
     Console().print(table)
-    Console().print(f'Add to the scene file:  [reduction] file = "{path}"')
+    # markup off: rich would take "[reduction]" (and brackets in the path) for a style tag
+    Console().print(f'Add to the scene file:  [reduction] file = "{path}"', markup=False)
     return 0
