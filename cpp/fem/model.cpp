@@ -192,7 +192,19 @@ void build_pattern(Model& m) {
     for (int a = 0; a < 4; ++a) nodes[a] = m.tets(a, e);
     add_block(nodes);
   }
-  for (const Cable& c : m.cables) add_block(c.nodes);
+  // A cable's geometric stiffness couples only the two ends of each segment (cables.cpp), so
+  // it adds one block per segment, not one over all of the cable's nodes: on the Trunk the
+  // dense blocks made K 3.5x and its factor several times fuller.
+  std::vector<int> segment;
+  for (const Cable& c : m.cables) {
+    for (size_t j = 0; j < c.attach.size(); ++j) {
+      segment.assign(c.attach[j].nodes.begin(), c.attach[j].nodes.end());
+      if (j > 0) {
+        segment.insert(segment.end(), c.attach[j - 1].nodes.begin(), c.attach[j - 1].nodes.end());
+      }
+      add_block(segment);
+    }
+  }
 
   m.K_colptr.resize(m.n_free + 1);
   m.K_colptr[0] = 0;
@@ -209,7 +221,8 @@ void build_pattern(Model& m) {
     if (r < 0 || c < 0 || r > c) return -1;
     const int* begin = m.K_rowidx.data() + m.K_colptr[c];
     const int* end = m.K_rowidx.data() + m.K_colptr[c + 1];
-    return static_cast<int>(std::lower_bound(begin, end, r) - m.K_rowidx.data());
+    const int* it = std::lower_bound(begin, end, r);
+    return it != end && *it == r ? static_cast<int>(it - m.K_rowidx.data()) : -1;
   };
   auto scatter_block = [&](const std::vector<int>& nodes, std::vector<int>& out) {
     const int k = 3 * static_cast<int>(nodes.size());

@@ -64,7 +64,9 @@ struct Cable {
   // For each attachment, the position in `nodes` of each of its 4 element nodes.
   std::vector<std::array<int, 4>> attach_local;
   // K value index of each (3*nodes.size())^2 local pair (row-major), -1 if outside K's upper
-  // triangle or on a fixed DOF; used for the cable's geometric stiffness.
+  // triangle, on a fixed DOF or not in K's pattern (K holds one block per cable segment:
+  // nodes of non-adjacent attachments are not coupled); used for the cable's geometric
+  // stiffness.
   std::vector<int> scatter;
 };
 

@@ -160,3 +160,34 @@ def test_compliance_is_consistent_with_the_jacobian(sofa_scene):
     HaT = ws.cable_projection
     Z = np.column_stack([ws.factor_solve(HaT[:, j]) for j in range(4)])
     assert np.allclose(HaT.T @ Z, Waa, rtol=1e-9, atol=0)
+
+
+def test_a_routed_cable_adds_one_block_per_segment_to_the_pattern(box_model):
+    # The geometric stiffness of a cable couples the two ends of each segment only, so K's
+    # pattern holds one block per segment (at most (3 * 8)^2 / 2 new upper entries each), not
+    # a dense block over all the cable's nodes; and K stays the residual's derivative there.
+    n = 16
+    points = [((i + 1) * 4 * L / n, B / 2, 0.9 * H) for i in range(n)]
+    cells, size = (n, 2, 2), (4 * L, B, H)
+    bare, _, _ = box_model(cells=cells, size=size)
+    routed, _, _ = box_model(
+        cells=cells, size=size, gravity=(0.0, 0.0, -9.81), young_modulus=5e4,
+        cables=[("routed", np.array([0.0, B / 2, 0.9 * H]), np.array(points), 0.02)],
+    )  # fmt: skip
+    assert routed.K_nnz - bare.K_nnz <= n * 24 * 25 // 2
+    ws = _fem.Workspace(routed)
+    ws.set_cable_displacement(np.array([1e-3]))
+    assert ws.cable_tension[0] > 0
+    x0 = ws.positions.copy()
+    free = ~np.asarray(routed.fixed, dtype=bool)
+    v = np.random.default_rng(1).standard_normal(routed.n_free)
+    step = np.zeros_like(x0)
+    step[free] = v.reshape(-1, 3)
+    eps = 1e-7
+    ws.positions = x0 + eps * step
+    plus = ws.residual.copy()
+    ws.positions = x0 - eps * step
+    minus = ws.residual.copy()
+    ws.positions = x0
+    fd = (plus - minus) / (2 * eps)
+    assert np.linalg.norm(fd - ws.tangent_product(v)) <= 1e-6 * np.linalg.norm(fd)
