@@ -81,6 +81,9 @@ def reduced_model(key: str, scene: softservo.Scene, args: argparse.Namespace) ->
         ecsw_tol=args.ecsw_tol,
         ecsw_tangent_states=args.ecsw_tangent_states,
         corners=not args.no_corners,
+        faces=args.faces,
+        max_modes=args.max_modes,
+        j_tol=args.j_tol,
     )
     if cache.is_file() and not args.rebuild:
         basis = load_basis(cache)
@@ -88,16 +91,22 @@ def reduced_model(key: str, scene: softservo.Scene, args: argparse.Namespace) ->
         info = basis.info
         same = (
             info.get("samples"),
-            info.get("modes"),
+            info.get("modes_asked", info.get("modes")),
             info.get("ecsw_tol"),
             info.get("ecsw_tangent_states", 0),
             info.get("corners", False),
+            info.get("faces", 0),
+            info.get("max_modes"),
+            info.get("j_tol"),
         ) == (
             samples - info.get("samples_failed", 0),
-            args.modes,
+            "auto" if args.modes is None else args.modes,
             args.ecsw_tol,
             args.ecsw_tangent_states,
             not args.no_corners,
+            args.faces,
+            args.max_modes,
+            args.j_tol,
         )
         if fits and same:
             return basis, {"offline": "cached", "file": str(cache)}
@@ -438,8 +447,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--held-out", type=int, default=100, help="held-out workspace commands")
     p.add_argument("--no-corners", action="store_true", help="sample no box corners")
     p.add_argument("--samples", type=int, default=None, help="offline samples (default per mesh)")
-    p.add_argument("--modes", type=int, default=ReduceOptions().modes)
+    p.add_argument(
+        "--modes",
+        type=lambda t: None if t == "auto" else int(t),
+        default=ReduceOptions().modes,
+        help="modes, or auto (default): the fewest meeting --j-tol at the training states",
+    )
+    p.add_argument("--faces", type=int, default=0, help="offline samples on the box's faces")
+    p.add_argument("--max-modes", type=int, default=ReduceOptions().max_modes)
     p.add_argument("--ecsw-tol", type=float, default=ReduceOptions().ecsw_tol)
+    p.add_argument("--j-tol", type=float, default=ReduceOptions().j_tol)
     p.add_argument("--ecsw-tangent-states", type=int, default=ReduceOptions().ecsw_tangent_states)
     p.add_argument("--cache", default=str(REPO / "runs" / "bench_reduction"), help="reduced models")
     p.add_argument("--rebuild", action="store_true", help="build every reduced model in this run")

@@ -24,6 +24,37 @@ def test_reduce_writes_a_model_and_reports_its_cost(tmp_path, capsys):
     assert load_basis(out).modes == 6
 
 
+def test_auto_modes_keep_the_fewest_meeting_j_tol_at_the_training_states(tmp_path, capsys):
+    out = tmp_path / "auto.npz"
+    base = ["reduce", "diamond", "--out", str(out), "--samples", "8", "--quiet", "--json"]
+    assert main([*base, "--max-modes", "16", "--j-tol", "1e-9"]) == 0
+    strict = json.loads(capsys.readouterr().out)
+    check = strict["training_j_error"]
+    assert check["ranks"] == [8, 12, 16]
+    assert strict["modes"] == 16  # none meets 1e-9: the most modes allowed
+    assert strict["modes_asked"] == "auto" and min(check["j_max"]) > 1e-9
+    loose = 1.01 * check["j_max"][1]  # the 12-mode basis meets it (the 8-mode one may too)
+    assert main([*base, "--max-modes", "16", "--j-tol", str(loose)]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["modes"] == (8 if check["j_max"][0] <= loose else 12)
+    assert load_basis(out).modes == info["modes"]
+    # A fixed rank: its own check only.
+    assert main([*base, "--modes", "12"]) == 0
+    fixed = json.loads(capsys.readouterr().out)
+    assert fixed["modes"] == 12 and fixed["training_j_error"]["ranks"] == [12]
+    assert fixed["training_j_error"]["j_max"][0] == pytest.approx(check["j_max"][1], rel=1e-6)
+    for bad, message in (
+        (["--j-tol", "0"], "--j-tol: must be a finite number > 0, got 0"),
+        (["--modes", "0"], "--modes: must be > 0, got 0"),
+        (["--modes", "many"], "--modes: expected an integer, got 'many'"),
+        (["--max-modes", "0"], "--max-modes: must be > 0, got 0"),
+    ):
+        with pytest.raises(SystemExit) as exc:
+            main([*base, *bad])
+        assert exc.value.code == 2
+        assert message in capsys.readouterr().err
+
+
 def test_reduce_tells_the_scene_table_to_add(tmp_path, capsys):
     out = tmp_path / "table.npz"
     args = ["reduce", "diamond", "--out", str(out), "--samples", "4", "--modes", "4", "--quiet"]

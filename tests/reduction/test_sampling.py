@@ -39,3 +39,18 @@ def test_an_unbounded_cable_is_named_and_too_few_samples_refused():
         workspace_commands(np.array([0.02, 0.02, np.inf, 0.02]), 40, 0, NAMES)
     with pytest.raises(ValueError, match="samples must be >= 2"):
         workspace_commands(np.full(4, 0.02), 1, 0, NAMES)
+
+
+def test_face_samples_lie_on_every_face_in_turn():
+    limits = np.array([0.02, 0.01, 0.02, 0.015])
+    cmds = workspace_commands(limits, 40, 0, NAMES, faces=8)
+    faces = cmds[16:24]
+    assert np.all((faces >= 0) & (faces <= limits))
+    for k, point in enumerate(faces):
+        c = k % 4
+        assert point[c] == (limits[c] if k >= 4 else 0.0)
+        others = np.delete(point, c)
+        assert np.all((others > 0) & (others < np.delete(limits, c)))
+    inside = cmds[24:]
+    assert len(inside) == 16 and np.all((inside > 0) & (inside < limits))
+    assert len({tuple(c) for c in cmds}) == 40

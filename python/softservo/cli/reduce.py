@@ -14,14 +14,26 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 import softservo
-from softservo.cli.common import CliError, positive_float, positive_int, print_json
+from softservo.cli.common import (
+    CliError,
+    non_negative_int,
+    positive_float,
+    positive_int,
+    print_json,
+)
 from softservo.reduction.build import (
     DEFAULT_ECSW_TOL,
-    DEFAULT_MODES,
+    DEFAULT_J_TOL,
+    DEFAULT_MAX_MODES,
     DEFAULT_SAMPLES,
     ReduceOptions,
     reduce_scene,
 )
+
+
+def modes_arg(text: str) -> int | None:
+    """``auto`` (None) or a number of modes > 0 (an argparse type)."""
+    return None if text == "auto" else positive_int(text)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -36,9 +48,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--modes",
+        type=modes_arg,
+        default=None,
+        metavar="N|auto",
+        help="reduced coordinates; auto (default): the fewest of 8, 12, ... up to --max-modes "
+        "whose Galerkin Jacobian is within --j-tol of the full model's at every training state",
+    )
+    parser.add_argument(
+        "--faces",
+        type=non_negative_int,
+        default=0,
+        help="of the samples, how many on the faces of the command box (one cable let out or "
+        "at its limit), after the corners (default 0)",
+    )
+    parser.add_argument(
+        "--max-modes",
         type=positive_int,
-        default=DEFAULT_MODES,
-        help=f"reduced coordinates (default {DEFAULT_MODES})",
+        default=DEFAULT_MAX_MODES,
+        help=f"most modes --modes auto may take (default {DEFAULT_MAX_MODES})",
     )
     parser.add_argument(
         "--ecsw-tol",
@@ -47,9 +74,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="relative error bound of the sampled element forces on the training states "
         f"(default {DEFAULT_ECSW_TOL:g})",
     )
+    parser.add_argument(
+        "--j-tol",
+        type=positive_float,
+        default=DEFAULT_J_TOL,
+        metavar="TOL",
+        help=f"relative Jacobian error --modes auto aims at (default {DEFAULT_J_TOL:g})",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the sampled commands")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
+
+
+def training_rows(info: dict) -> list[tuple[str, str]]:
+    """Table rows of the compliance check at the training states (none if it did not run)."""
+    check = info.get("training_j_error")
+    if not check:
+        return []
+    k = check["ranks"].index(info["modes"])
+    return [
+        (
+            f"training-state J error, {info['modes']} modes (median / max)",
+            f"{100 * check['j_median'][k]:.2f}% / {100 * check['j_max'][k]:.2f}%",
+        ),
+        ("compliance check s", f"{info['compliance_check_seconds']:.1f}"),
+    ]
 
 
 def main(args: argparse.Namespace) -> int:
@@ -63,7 +112,13 @@ def main(args: argparse.Namespace) -> int:
         raise CliError(f"--out: folder {out.parent} does not exist")
     scene = softservo.find_scene(args.scene)
     options = ReduceOptions(
-        samples=args.samples, modes=args.modes, ecsw_tol=args.ecsw_tol, seed=args.seed
+        samples=args.samples,
+        modes=args.modes,
+        max_modes=args.max_modes,
+        faces=args.faces,
+        ecsw_tol=args.ecsw_tol,
+        seed=args.seed,
+        j_tol=args.j_tol,
     )
     console = Console(stderr=True)
     with Progress(
@@ -97,6 +152,7 @@ def main(args: argparse.Namespace) -> int:
         ("ECSW elements / mesh", f"{info['ecsw_elements']} / {basis.n_elements_full}"),
         ("ECSW training error (bound)", f"{info['ecsw_error']:.2e} ({info['ecsw_tol']:g})"),
         ("sampling s", f"{info['sample_seconds']:.1f}"),
+        *training_rows(info),
         ("total s", f"{info['reduce_seconds']:.1f}"),
     ]
     for row in rows:

@@ -15,6 +15,7 @@ import numpy as np
 
 from softservo.reduction.basis_file import ReducedBasis
 from softservo.reduction.blas_threads import single_blas_thread
+from softservo.reduction.compliance import ComplianceCheck, check_compliance
 from softservo.reduction.ecsw import sparse_nnls
 from softservo.reduction.fingerprint import scene_fingerprint
 from softservo.reduction.kinematics import (
@@ -31,10 +32,18 @@ from softservo.toml_check import SceneError
 
 #: Defaults of ``softservo reduce`` (docs/reduction.md explains the choice).
 DEFAULT_SAMPLES = 40
+#: A fixed rank's usual size (the benchmarks' reduced models built in a run use it).
+#: `ReduceOptions` (and ``softservo reduce``) default to ``modes=None``, ``--modes auto``:
+#: the fewest of 8, 12, ... up to DEFAULT_MAX_MODES whose Galerkin J is within
+#: DEFAULT_J_TOL of the full one at every training state (`compliance`).
 DEFAULT_MODES = 28
+DEFAULT_MAX_MODES = 48
+DEFAULT_J_TOL = 1e-2
 DEFAULT_ECSW_TOL = 5e-3
 #: Training states whose tangent (in the directions of the static responses) ECSW also fits.
 DEFAULT_ECSW_TANGENT_STATES = 0
+#: Fewest modes the automatic choice considers (then every 4th up to ``max_modes``).
+MIN_AUTO_MODES = 8
 
 Progress = Callable[[str, int, int], None]
 
@@ -44,11 +53,30 @@ class ReduceOptions:
     """Settings of the offline reduction."""
 
     samples: int = DEFAULT_SAMPLES
-    modes: int = DEFAULT_MODES
+    #: Reduced coordinates; None: chosen by `j_tol` up to `max_modes`.
+    modes: int | None = None
     ecsw_tol: float = DEFAULT_ECSW_TOL
     seed: int = 0
     ecsw_tangent_states: int = DEFAULT_ECSW_TANGENT_STATES
     corners: bool = True
+    #: Samples on the faces of the box (`sampling.face_commands`), after the corners.
+    faces: int = 0
+    max_modes: int = DEFAULT_MAX_MODES
+    #: With ``modes=None``: the fewest modes whose Galerkin J error at every training state
+    #: is within it (`compliance`); `max_modes` if none.
+    j_tol: float = DEFAULT_J_TOL
+    #: With a fixed `modes`: measure its Galerkin J error at the training states (info).
+    check_compliance: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("modes", "max_modes"):
+            value = getattr(self, name)
+            if value is not None and value < 1:
+                raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {value}")
+        if self.faces < 0:
+            raise ValueError(f"--faces must be >= 0, got {self.faces}")
+        if not self.j_tol > 0:
+            raise ValueError(f"--j-tol must be > 0, got {self.j_tol}")
 
 
 def pod_basis(snap: Snapshots, modes: int) -> tuple[np.ndarray, np.ndarray]:
@@ -74,6 +102,34 @@ def pod_basis(snap: Snapshots, modes: int) -> tuple[np.ndarray, np.ndarray]:
         )
     energy = sv**2 / np.sum(sv**2)
     return np.ascontiguousarray(left[:, :modes]), energy
+
+
+def compliance_check(
+    robot: Robot,
+    snap: Snapshots,
+    basis: np.ndarray,
+    options: ReduceOptions,
+    progress: Progress | None = None,
+) -> ComplianceCheck | None:
+    """The Galerkin J error at the training states of the ranks `options` asks about.
+
+    Automatic modes: 8, 12, ... up to the columns of `basis`; a fixed rank: that one only (or
+    nothing when ``check_compliance`` is off).
+    """
+    r_max = basis.shape[1]
+    if options.modes is None:
+        ranks = sorted({*range(min(MIN_AUTO_MODES, r_max), r_max, 4), r_max})
+    elif options.check_compliance:
+        ranks = [r_max]
+    else:
+        return None
+    return check_compliance(
+        robot,
+        snap,
+        basis,
+        np.array(ranks),
+        (lambda i, n: progress("compliance check", i, n)) if progress else None,
+    )
 
 
 def tangent_directions(
@@ -173,12 +229,15 @@ def _reduce(scene: Scene, options: ReduceOptions, progress: Progress | None) -> 
         raise SceneError(
             f"{scene.path}: reduction supports the corotational law, not {scene.law!r}"
         )
-    if options.modes < 1:
-        raise ValueError(f"--modes must be >= 1, got {options.modes}")
     t0 = time.perf_counter()
     robot = Robot(scene)
     commands = workspace_commands(
-        robot.max_displacement, options.samples, options.seed, robot.cable_names, options.corners
+        robot.max_displacement,
+        options.samples,
+        options.seed,
+        robot.cable_names,
+        options.corners,
+        options.faces,
     )
     snap = sample_workspace(
         robot, commands, (lambda i, n: progress("sampling", i, n)) if progress else None
@@ -199,7 +258,15 @@ def build_from_snapshots(
     t_sample = time.perf_counter() - t0
     model = robot.model
     mesh = scene.load_mesh()
-    basis, energy = pod_basis(snap, options.modes)
+    columns = snap.displacements.shape[0] * (1 + snap.responses.shape[1])
+    asked = options.modes if options.modes is not None else min(options.max_modes, columns)
+    basis, energy = pod_basis(snap, asked)
+    t_check = time.perf_counter()
+    check = compliance_check(robot, snap, basis, options, progress)
+    t_check = time.perf_counter() - t_check
+    if options.modes is None and check is not None:
+        kept = check.smallest_rank(options.j_tol) or asked
+        basis = np.ascontiguousarray(basis[:, :kept])
     vnodes = node_basis(model, basis)
     q_train = snap.displacements @ basis
     directions = tangent_directions(snap, basis, q_train, options.ecsw_tangent_states)
@@ -260,7 +327,13 @@ def build_from_snapshots(
             "ecsw_tangent_states": int(options.ecsw_tangent_states),
             "seed": int(options.seed),
             "corners": bool(options.corners),
+            "faces": int(options.faces),
             "sample_seconds": float(t_sample),
+            "modes_asked": "auto" if options.modes is None else int(options.modes),
+            "max_modes": int(options.max_modes),
+            "j_tol": float(options.j_tol),
+            "training_j_error": check.summary() if check is not None else None,
+            "compliance_check_seconds": float(t_check),
             "reduce_seconds": float(time.perf_counter() - t0),
         },
         train_commands=snap.commands,

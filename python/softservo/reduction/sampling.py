@@ -33,15 +33,43 @@ class Snapshots:
     failed: int  # commands the full model could not solve (skipped)
 
 
+def face_commands(limits: np.ndarray, n: int, seed: int) -> np.ndarray:
+    """`n` commands on the faces of the box: facet k % (2 d) has one cable at 0 or its limit.
+
+    Facets in turn (cable 0 let out, cable 1 let out, ..., cable 0 at its limit, ...); the
+    other cables from a scrambled Sobol sequence over their ranges.
+    """
+    d = len(limits)
+    if n <= 0:
+        return np.zeros((0, d))
+    pts = qmc.Sobol(d=max(d - 1, 1), scramble=True, seed=seed + 1).random_base2(
+        int(np.ceil(np.log2(n)))
+    )[:n]
+    out = np.empty((n, d))
+    for k in range(n):
+        c, high = k % d, (k // d) % 2
+        others = [i for i in range(d) if i != c]
+        out[k, others] = pts[k, : d - 1] * limits[others]
+        out[k, c] = limits[c] if high else 0.0
+    return out
+
+
 def workspace_commands(
-    max_displacement: np.ndarray, n: int, seed: int, names: list[str], corners: bool = True
+    max_displacement: np.ndarray,
+    n: int,
+    seed: int,
+    names: list[str],
+    corners: bool = True,
+    faces: int = 0,
 ) -> np.ndarray:
     """`n` commands in the box [0, max_displacement], the zero command first.
 
     With `corners` and at least twice as many samples as the box has corners (2^cables), the
     corners come next: Sobol points fill the inside of the box but none reach its faces, where
     some cables are let out and the others pulled to their limit (the states farthest from
-    the rest). Scrambled Sobol points make up the rest.
+    the rest). Then `faces` points on the box's faces (`face_commands`: one cable let out or
+    at its limit, the others spread), where the held-out Jacobian errors are largest;
+    scrambled Sobol points make up the rest.
 
     Raises
     ------
@@ -62,6 +90,7 @@ def workspace_commands(
     if corners and d <= 8 and n >= 2 * 2**d:
         bits = (np.arange(1, 2**d)[:, None] >> np.arange(d)[None, :]) & 1
         first.append(bits * limits)
+    first.append(face_commands(limits, min(faces, n - sum(len(f) for f in first)), seed))
     head = np.vstack(first)
     sobol = qmc.Sobol(d=d, scramble=True, seed=seed)
     rest = n - len(head)
