@@ -6,162 +6,56 @@
 #include "fem/cable_commands.hpp"
 #include "fem/errors.hpp"
 #include "fem/lcp.hpp"
-#include "fem/rotation.hpp"
+#include "fem/reduced_passes.hpp"
 
 namespace fem {
 namespace {
-
-using Vec9 = Eigen::Matrix<double, 9, 1>;
 
 void check_finite(const MatX& a, const std::string& what) {
   if (!a.allFinite()) throw InputError("reduced model: " + what + " must be finite");
 }
 
-// Rows [i, i + 4) of A_e^T: a 4 x 9 block of the padded maps (column stride padded_modes).
-using MapBlock =
-    Eigen::Map<const Eigen::Matrix<double, 4, 9>, Eigen::Unaligned, Eigen::OuterStride<>>;
-
-const double* element_base(const ReducedModel& m, int e) {
-  return m.element_maps.data() + static_cast<Eigen::Index>(e) * 9 * m.padded_modes;
-}
-
-MapBlock map_block(const ReducedModel& m, const double* base, int i) {
-  return MapBlock(base + i, 4, 9, Eigen::OuterStride<>(m.padded_modes));
-}
-
-// vec F - vec I = A_e q of sampled element e for the padded q.
-Vec9 element_strain(const ReducedModel& m, int e, const VecX& qp) {
-  const double* base = element_base(m, e);
-  Eigen::Matrix<double, 4, 9> acc = Eigen::Matrix<double, 4, 9>::Zero();
-  for (int i = 0; i < m.padded_modes; i += 4) {
-    const Vec4 qb = qp.segment<4>(i);
-    const MapBlock B = map_block(m, base, i);
-    for (int k = 0; k < 9; ++k) acc.col(k) += B.col(k).cwiseProduct(qb);
-  }
-  return acc.colwise().sum().transpose();
-}
-
-// Forces of the sampled elements at q; keeps vec F and vec R of each in st.element_FR for the
-// tangent pass. Returns the first inverted element (det F <= 0), or -1. The kernels work on
-// fixed 4 x 9 blocks of A_e^T along the (padded) modes: no dynamic-size loops, and none of
-// Eigen's OpenMP-parallel GEMM, which stalls for milliseconds on a loaded machine.
-int evaluate_forces(const ReducedModel& m, ReducedState& st, const VecX& q) {
-  const int P = m.padded_modes;
-  ++st.stats.force_evaluations;
-  st.qp.setZero(P);
-  st.qp.head(m.modes) = q;
-  st.fp.setZero(P);
-  for (int e = 0; e < m.n_elements; ++e) {
-    Eigen::Map<Vec9> f(st.element_FR.col(e).data());
-    f = element_strain(m, e, st.qp);
-    f[0] += 1.0;
-    f[4] += 1.0;
-    f[8] += 1.0;
-    const Eigen::Map<const Mat3> F(f.data());
-    Mat3 R;
-    if (!polar_rotation(F, st.rotation[e], R)) {
-      st.f_int = st.fp.head(m.modes);
-      return e;
-    }
-    Eigen::Map<Mat3>(st.element_FR.col(e).data() + 9) = R;
-    const Mat3 Pk = corotational_stress(F, R, m.mu, m.lambda);
-    const Vec9 wP = m.element_weights[e] * Eigen::Map<const Vec9>(Pk.data());
-    const double* base = element_base(m, e);
-    for (int i = 0; i < P; i += 4) st.fp.segment<4>(i).noalias() += map_block(m, base, i) * wP;
-  }
-  st.f_int = st.fp.head(m.modes);
-  return -1;
-}
-
-// The elastic tangent at the state of the last force pass (st.element_FR), lower triangle:
-// K_const + sum_e Z_e^T c_e Z_e with Z_e = g_e^T A_e (4 x r: the projections of vec R and
-// vec R[e_k]x) and c_e = w_e V_e diag(lambda, D_e). Each element is a rank-4 update done in
-// 4 x 4 blocks of the (padded) r x r matrix: O(m r^2), independent of the mesh.
-void evaluate_tangent(const ReducedModel& m, ReducedState& st, TangentKind kind) {
-  const int P = m.padded_modes;
-  ++st.stats.tangent_evaluations;
-  Mat3 twist[3];
-  for (int k = 0; k < 3; ++k) twist[k] = cross_matrix(Vec3::Unit(k));
-  st.Kp.setZero(P, P);
-  for (int e = 0; e < m.n_elements; ++e) {
-    const Eigen::Map<const Mat3> F(st.element_FR.col(e).data());
-    const Eigen::Map<const Mat3> R(st.element_FR.col(e).data() + 9);
-    bool projected = false;
-    const Mat3 D = corotational_twist(F, R, m.mu, m.lambda, kind, projected);
-    Eigen::Matrix<double, 9, 4> g;  // columns vec R, vec R[e_k]x
-    g.col(0) = Eigen::Map<const Vec9>(R.data());
-    for (int k = 0; k < 3; ++k) {
-      const Mat3 t = R * twist[k];
-      g.col(k + 1) = Eigen::Map<const Vec9>(t.data());
-    }
-    const double wv = m.element_weights[e];
-    Eigen::Matrix4d c = Eigen::Matrix4d::Zero();
-    c(0, 0) = m.lambda * wv;
-    c.block<3, 3>(1, 1) = wv * D;
-    const double* base = element_base(m, e);
-    for (int i = 0; i < P; i += 4) {
-      const Eigen::Matrix4d z = map_block(m, base, i) * g;  // rows i..i+3 of Z_e^T
-      st.zt.block<4, 4>(i, 0) = z;
-      st.zct.block<4, 4>(i, 0).noalias() = z * c;  // c is symmetric
-    }
-    for (int j = 0; j < P; j += 4) {
-      const Eigen::Matrix4d cj = st.zct.block<4, 4>(j, 0).transpose();
-      for (int i = j; i < P; i += 4) {
-        st.Kp.block<4, 4>(i, j).noalias() += st.zt.block<4, 4>(i, 0) * cj;
-      }
-    }
-  }
-  st.K = m.K_const + st.Kp.topLeftCorner(m.modes, m.modes);
-}
-
-// det F of sampled element e at q (for the error naming it).
-double element_det(const ReducedModel& m, const VecX& q, int e) {
-  VecX qp = VecX::Zero(m.padded_modes);
-  qp.head(m.modes) = q;
-  const Vec9 f = element_strain(m, e, qp);
-  return (Mat3::Identity() + Eigen::Map<const Mat3>(f.data())).determinant();
-}
-
 // Cable shortenings, their derivatives Ha and the polyline Hessians at q; effector positions.
+// A segment d = d_rest + S q of length L adds -u^T S to the row of Ha (u = d / L) and
+// (S^T S - S^T u u^T S) / L to the Hessian, with S^T S precomputed.
 void evaluate_points(const ReducedModel& m, ReducedState& st, const VecX& q) {
   const int r = m.modes;
+  st.factor_current = false;
   for (int c = 0; c < m.n_actuators(); ++c) {
     const ReducedCable& cable = m.cables[c];
     Vec3 prev = cable.pull_point;
-    const MatX* prev_map = nullptr;  // the pull point is fixed
     double length = 0.0;
     auto grad = st.Ha.row(c);
     grad.setZero();
     MatX& hess = st.cable_hessian[c];
     hess.setZero(r, r);
     for (size_t j = 0; j < cable.attach_map.size(); ++j) {
-      const Vec3 p = cable.attach_rest.col(j) + cable.attach_map[j].lazyProduct(q);
+      const Vec3 p = cable.attach_rest.col(j) + cable.attach_map[j] * q;
       const Vec3 d = p - prev;
       const double len = d.norm();
-      st.dmap = cable.attach_map[j];  // d(p - prev)/dq
-      if (prev_map != nullptr) st.dmap -= *prev_map;
       if (len > 0) {
         const Vec3 u = d / len;
-        grad.noalias() -= u.transpose() * st.dmap;  // delta = L0 - L
-        const Mat3 proj = (Mat3::Identity() - u * u.transpose()) / len;
-        st.prev_map.noalias() = proj * st.dmap;
-        hess.noalias() += st.dmap.transpose().lazyProduct(st.prev_map);
+        st.seg_grad.noalias() = cable.segment_map[j].transpose() * u;  // S^T u
+        grad -= st.seg_grad.transpose();                               // delta = L0 - L
+        hess += cable.segment_gram[j] / len;
+        hess.noalias() -= (st.seg_grad / len) * st.seg_grad.transpose();
       }
       length += len;
       prev = p;
-      prev_map = &cable.attach_map[j];
     }
     st.delta[c] = cable.rest_length - length;
   }
   for (int k = 0; k < m.effector_rest.cols(); ++k) {
     st.effector.segment<3>(3 * k) =
-        m.effector_rest.col(k) + m.effector_map.middleRows(3 * k, 3).lazyProduct(q);
+        m.effector_rest.col(k) + m.effector_map.middleRows(3 * k, 3) * q;
   }
 }
 
 // Tangent with the cables' geometric stiffness at the current tensions, factorised into st.llt;
 // falls back to SOFA's tangent (PSD) at the same state if the consistent one is indefinite.
-void factor_tangent(const ReducedModel& m, ReducedState& st) {
+// Returns false (and does nothing) when st.llt already holds that matrix.
+bool factor_tangent(const ReducedModel& m, ReducedState& st) {
+  if (st.factor_current && st.factored_lambda == st.lambda) return false;
   auto assemble = [&]() {
     st.Kt = st.K;
     for (int c = 0; c < m.n_actuators(); ++c) {
@@ -173,7 +67,7 @@ void factor_tangent(const ReducedModel& m, ReducedState& st) {
   st.stats.tangent_consistent = st.settings.tangent != TangentKind::FixedRotation;
   if (st.llt.info() != Eigen::Success && st.settings.tangent != TangentKind::FixedRotation) {
     // element_FR holds the state of the last force pass: q itself.
-    evaluate_tangent(m, st, TangentKind::FixedRotation);
+    reduced_passes::tangent(m, st, TangentKind::FixedRotation);
     st.q_tangent = st.q;
     st.tangent_current = true;
     assemble();
@@ -183,11 +77,15 @@ void factor_tangent(const ReducedModel& m, ReducedState& st) {
   if (st.llt.info() != Eigen::Success) {
     throw ConvergenceError("reduced model: the tangent stiffness is not positive definite", 0);
   }
+  st.factored_lambda = st.lambda;
+  st.factor_current = true;
+  return true;
 }
 
 // The consistent tangent at q (from the force pass of q kept in element_FR).
 void tangent_at_q(const ReducedModel& m, ReducedState& st) {
-  evaluate_tangent(m, st, st.settings.tangent);
+  reduced_passes::tangent(m, st, st.settings.tangent);
+  st.factor_current = false;
   st.q_tangent = st.q;
   st.tangent_current = true;
 }
@@ -258,8 +156,7 @@ void update_compliance(const ReducedModel& m, ReducedState& st) {
     const double reuse = st.settings.tangent_reuse * st.q.norm();
     if (!(moved <= reuse)) tangent_at_q(m, st);
   }
-  factor_tangent(m, st);
-  st.Y = st.llt.solve(st.Ha.transpose());  // K^-1 Ha^T
+  if (factor_tangent(m, st)) st.Y = st.llt.solve(st.Ha.transpose());  // K^-1 Ha^T
   st.Waa.noalias() = st.Ha.lazyProduct(st.Y);
   st.Wea.noalias() = m.effector_map.lazyProduct(st.Y);
   const Eigen::LDLT<MatX> waa(st.Waa);
@@ -274,9 +171,9 @@ void newton(const ReducedModel& m, ReducedState& st) {
     if (st.force_mode[c]) st.lambda[c] = st.lambda_cmd[c];
   }
   if (!st.evaluated) {
-    const int bad = evaluate_forces(m, st, st.q);
+    const int bad = reduced_passes::forces(m, st, st.q);
     if (bad >= 0) {
-      throw InvertedElementError(m.element_ids[bad], element_det(m, st.q, bad),
+      throw InvertedElementError(m.element_ids[bad], reduced_passes::element_det(m, st.q, bad),
                                  "in the reduced start state");
     }
     evaluate_points(m, st, st.q);
@@ -297,10 +194,10 @@ void newton(const ReducedModel& m, ReducedState& st) {
                              it);
     }
     if (it > 0 && !st.tangent_current) tangent_at_q(m, st);
-    factor_tangent(m, st);
+    // The first iteration usually finds the factor and K^-1 Ha^T of the last equilibrium.
+    if (factor_tangent(m, st)) st.Y = st.llt.solve(st.Ha.transpose());
     st.residual = m.gravity - st.f_int;
     st.dq0 = st.llt.solve(st.residual);
-    st.Y = st.llt.solve(st.Ha.transpose());
     st.W.noalias() = st.Ha.lazyProduct(st.Y);
     st.lam = step_tensions(m, st, st.W, st.dq0);
     st.dq = st.dq0;
@@ -312,11 +209,11 @@ void newton(const ReducedModel& m, ReducedState& st) {
     double alpha = 1.0;
     for (int halvings = 0;; ++halvings) {
       st.q = st.q0 + alpha * st.dq;
-      const int inverted = evaluate_forces(m, st, st.q);
+      const int inverted = reduced_passes::forces(m, st, st.q);
       if (inverted < 0) break;
       st.rotation = st.rotation0;
       if (halvings == 10) {
-        const double det = element_det(m, st.q, inverted);
+        const double det = reduced_passes::element_det(m, st.q, inverted);
         st.q = st.q0;
         throw InvertedElementError(m.element_ids[inverted], det,
                                    concat("in reduced Newton iteration ", it));
@@ -339,12 +236,10 @@ void save(const ReducedState& st, ReducedSaved& s) {
   s.effector = st.effector;
   s.rotation = st.rotation;
   s.force_mode = st.force_mode;
-  s.Ha = st.Ha;
   s.K = st.K;
   s.Waa = st.Waa;
   s.Wea = st.Wea;
   s.J = st.J;
-  s.cable_hessian = st.cable_hessian;
 }
 
 void restore(ReducedState& st, const ReducedSaved& s) {
@@ -357,14 +252,13 @@ void restore(ReducedState& st, const ReducedSaved& s) {
   st.effector = s.effector;
   st.rotation = s.rotation;
   st.force_mode = s.force_mode;
-  st.Ha = s.Ha;
   st.K = s.K;
   st.Waa = s.Waa;
   st.Wea = s.Wea;
   st.J = s.J;
-  st.cable_hessian = s.cable_hessian;
   st.evaluated = false;
   st.tangent_current = false;
+  st.factor_current = false;
 }
 
 // Solves for the commands in st (targets), retrying through intermediate commands from the
@@ -479,6 +373,16 @@ ReducedModel build_reduced_model(ReducedModel s) {
     }
     if (!(c.rest_length > 0)) throw InputError("reduced model: cable '" + c.name + "' rest length");
   }
+  for (ReducedCable& c : s.cables) {
+    c.segment_map.clear();
+    c.segment_gram.clear();
+    for (size_t j = 0; j < c.attach_map.size(); ++j) {
+      MatX S = c.attach_map[j];
+      if (j > 0) S -= c.attach_map[j - 1];
+      c.segment_gram.push_back(S.transpose() * S);
+      c.segment_map.push_back(std::move(S));
+    }
+  }
   s.K_const.setZero(r, r);
   for (int e = 0; e < s.n_elements; ++e) {
     const auto At = s.element_maps.middleCols(static_cast<Eigen::Index>(e) * 9, 9);
@@ -508,13 +412,15 @@ void reduced_reset(const ReducedModel& m, ReducedState& st) {
   st.Ha.setZero(na, r);
   st.cable_hessian.assign(na, MatX::Zero(r, r));
   st.element_FR.setZero(18, m.n_elements);
-  st.zt.setZero(m.padded_modes, 4);
-  st.zct.setZero(m.padded_modes, 4);
+  st.Zc.setZero(m.padded_modes, 4 * kTangentChunk);
+  st.Wc.setZero(m.padded_modes, 4 * kTangentChunk);
+  st.seg_grad.setZero(r);
+  st.factor_current = false;
   st.Waa.setZero(na, na);
   st.Wea.setZero(m.n_effector_dofs(), na);
   st.J.setZero(m.n_effector_dofs(), na);
   st.stats = ReducedStats{};
-  evaluate_forces(m, st, st.q);
+  reduced_passes::forces(m, st, st.q);
   evaluate_points(m, st, st.q);
   tangent_at_q(m, st);
   st.evaluated = true;

@@ -25,7 +25,10 @@ struct ReducedCable {
   Vec3 pull_point = Vec3::Zero();
   Points attach_rest;            // 3 x k rest positions of the attachment points (m)
   std::vector<MatX> attach_map;  // k maps (3 x r): p_j = attach_rest_j + B_j q
-  double rest_length = 0.0;      // m
+  // Derived by build_reduced_model, per segment j (from the pull point or attachment j - 1 to
+  // attachment j): its constant map S_j = B_j - B_{j-1} (3 x r, B_{-1} = 0) and S_j^T S_j.
+  std::vector<MatX> segment_map, segment_gram;
+  double rest_length = 0.0;  // m
   double max_displacement = 0.0;
 };
 
@@ -73,14 +76,17 @@ struct ReducedStats {
   int tangent_evaluations = 0;  // element tangent passes in the last solve
 };
 
-// What a failed solve restores (kept in the state so that saving allocates nothing).
+// What a failed solve restores (kept in the state so that saving allocates nothing). Ha and
+// the cable Hessians are not kept: the next solve re-evaluates them at the restored q.
 struct ReducedSaved {
   VecX q, q_tangent, delta, lambda, delta_cmd, lambda_cmd, effector;
   std::vector<Eigen::Quaterniond> rotation;
   std::vector<char> force_mode;
-  MatX Ha, K, Waa, Wea, J;
-  std::vector<MatX> cable_hessian;
+  MatX K, Waa, Wea, J;
 };
+
+// Elements per block of the tangent pass (their Z_e stay in the L1 cache).
+constexpr int kTangentChunk = 16;
 
 struct ReducedState {
   explicit ReducedState(std::shared_ptr<const ReducedModel> model);
@@ -104,14 +110,20 @@ struct ReducedState {
   bool tangent_current = false;  // K is the tangent at q
   MatX Waa, Wea, J;              // at the last equilibrium
 
-  // Scratch, sized once: vec F and vec R of every sampled element at q (18 x m), the
-  // element's Z_e^T and (c_e Z_e)^T (r x 4), the factorised tangent, Newton's work vectors.
+  // Scratch, sized once: vec F and vec R of every sampled element at q (18 x m), Z_e^T and
+  // (c_e Z_e)^T of a chunk of elements (padded_modes x 4 per element), the factorised tangent,
+  // Newton's work vectors.
   MatX element_FR;
-  Eigen::Matrix<double, Eigen::Dynamic, 4> zt, zct;  // padded_modes x 4
-  VecX qp, fp;                                       // q and f_int, padded
-  MatX Kp;                                           // the element part of K, padded
+  MatX Zc, Wc;
+  VecX qp, fp;  // q and f_int, padded
+  MatX Kp;      // the element part of K, padded
   Eigen::LLT<MatX> llt;
-  MatX Kt, Y, W, dmap, prev_map;
+  // llt holds K + sum_c lambda_c d^2 L_c/dq^2 for the current K, cable Hessians and
+  // factored_lambda (then the first Newton iteration of the next solve reuses it).
+  bool factor_current = false;
+  VecX factored_lambda;
+  MatX Kt, Y, W;
+  VecX seg_grad;  // S_j^T u of a cable segment
   VecX residual, ext, dq0, dq, q0, lam;
   std::vector<Eigen::Quaterniond> rotation0;
   ReducedSaved saved;

@@ -1,0 +1,24 @@
+// The element passes of the reduced-order model (reduced.cpp's Newton method calls them): the
+// reduced forces with the sampled elements' polar rotations four at a time, and the reduced
+// tangent as rank-4 updates accumulated in registers. Both work on fixed blocks of 4 modes
+// (padded_modes) and never go through Eigen's OpenMP-parallel GEMM.
+#pragma once
+
+#include "fem/reduced.hpp"
+
+namespace fem::reduced_passes {
+
+// Forces of the sampled elements at q into st.f_int; keeps vec F and vec R of each element in
+// st.element_FR for the tangent pass and its rotation in st.rotation (the next warm start).
+// Returns the first inverted element (det F <= 0), or -1.
+int forces(const ReducedModel& m, ReducedState& st, const VecX& q);
+
+// The elastic tangent at the state of the last force pass (st.element_FR) into st.K: K_const +
+// sum_e Z_e^T c_e Z_e with Z_e = g_e^T A_e (4 x r) and c_e = w_e V_e diag(lambda, D_e). Only the
+// lower triangle is meaningful (the Cholesky factorisation reads no other).
+void tangent(const ReducedModel& m, ReducedState& st, TangentKind kind);
+
+// det F of sampled element e at q (for the error naming it).
+double element_det(const ReducedModel& m, const VecX& q, int e);
+
+}  // namespace fem::reduced_passes
