@@ -2,7 +2,8 @@
 
 The step is the one of ``softservo bench`` and ``benchmarks/bench_fem.py`` (docs/benchmarks.md):
 a new cable command on the benchmark circle, equilibrium to relative residual 1e-6, then the
-effector, Waa, Wea and J with ``fresh=False``. For each factor policy and each variant of the
+effector, Waa, Wea and J with ``fresh=False`` (``--exact-j``: as the controllers take it, the
+predictor's exact-J rule). For each factor policy and each variant of the
 core's settings (``--variants``; ``scalar`` = ``simd_elements`` off: forces and tangent element
 by element, ``simd`` = both four at a time; ``no_predictor`` and ``linear_predictor`` start
 each solve from the previous equilibrium or a linear extrapolation instead of the default
@@ -48,6 +49,7 @@ from softservo.bench import (
     ramp_to_circle,
     stale_step,
 )
+from softservo.cli.bench_steps import exact_jacobian_step
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("SOFTSERVO_SHARED", REPO.parent / "shared"))
@@ -75,14 +77,16 @@ def load(scene: Path, mesh: Path | None) -> softservo.Robot:
 class Pair:
     """One policy with one variant: its robot and the per-step records."""
 
-    def __init__(self, proto: softservo.Robot, policy: str, variant: str) -> None:
+    def __init__(
+        self, proto: softservo.Robot, policy: str, variant: str, exact_j: bool = False
+    ) -> None:
         self.policy, self.variant = policy, variant
         self.robot = proto.spawn()
         apply_policy(self.robot, policy)
         for key, value in VARIANTS[variant].items():
             setattr(self.robot.workspace, key, value)
         self.robot.workspace.rtol = RTOL
-        self.step = stale_step(self.robot)
+        self.step = exact_jacobian_step(self.robot) if exact_j else stale_step(self.robot)
         self.records: dict[str, list[float]] = {}
         self.kept: list[tuple[int, np.ndarray, np.ndarray]] = []
         self.j_error: list[float] = []
@@ -142,8 +146,9 @@ def factorisation_parts(proto: softservo.Robot, variants: list[str], repeats: in
 
 
 def print_tables(result: dict[str, Any], console: Console) -> None:
+    kind = "J by the exact-J rule" if result["step"] == "exact_j" else "J with fresh=False"
     title = (
-        f"One model step on {result['mesh']} ({result['n_elements']} tets, "
+        f"One model step ({kind}) on {result['mesh']} ({result['n_elements']} tets, "
         f"{result['n_free']} DOFs): medians (ms)"
     )
     table = Table(title=title)
@@ -188,6 +193,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=60, help="timed steps")
     parser.add_argument("--warmup", type=int, default=10, help="untimed steps first")
     parser.add_argument("--repeats", type=int, default=30, help="factorisations timed")
+    parser.add_argument(
+        "--exact-j",
+        action="store_true",
+        help="the controllers' step: J by the predictor's exact-J rule (a fresh factor unless "
+        "the solve's is at most one update from convergence); default fresh=False",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
@@ -209,7 +220,8 @@ def main(argv: list[str] | None = None) -> int:
     result.update(mesh=str(args.mesh or args.scene), n_elements=proto.n_elements)
     result["n_free"] = proto.model.n_free
     cmds = commands(proto.n_actuators, args.warmup + args.steps)
-    pairs = [Pair(proto, p, v) for p in policies for v in variants]
+    result["step"] = "exact_j" if args.exact_j else "stale_j"
+    pairs = [Pair(proto, p, v, args.exact_j) for p in policies for v in variants]
     for pair in pairs:
         ramp_to_circle(pair.robot)
     for k, cmd in enumerate(cmds):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 import softservo
@@ -15,6 +16,11 @@ def test_the_builtin_diamond_sets_its_own_policy():
     policy, reason = factor_policy_choice(robot.scene.solver)
     assert policy == robot.workspace.factor_policy == "reuse"
     assert "set by the scene" in reason
+
+
+def test_the_default_is_the_lagged_newton():
+    # Measured fastest under the exact-Ĵ rule on SOFA's Diamond (docs/benchmarks.md).
+    assert DEFAULT_FACTOR_POLICY == "lagged"
 
 
 @pytest.mark.shared
@@ -34,4 +40,6 @@ def test_the_default_policy_keeps_j_within_one_percent_in_the_loop(sofa_scene):
     policy = robot.workspace.factor_policy
     run = measure_policy(robot, policy, cmds, 4, model_step=exact_jacobian_step)
     assert max(run.j_error) <= J_ERROR_BOUND
-    assert max(run.factorizations) <= 2  # a fresh factor for Ĵ, at most one more in the solve
+    # Ĵ from the solve's own factor: one factorisation per step, none of its own for Ĵ.
+    assert np.mean(run.factorizations) <= 1.25
+    assert max(run.factorizations) <= 2

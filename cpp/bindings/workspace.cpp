@@ -100,6 +100,10 @@ Every attribute is validated by the core when set.)doc");
   py::class_<fem::SolveStats>(m, "SolveStats", "What the last equilibrium solve did.")
       .def_readonly("iterations", &fem::SolveStats::iterations)
       .def_readonly("factorizations", &fem::SolveStats::factorizations)
+      .def_readonly("factor_updates", &fem::SolveStats::factor_updates,
+                    "Newton updates from the factor's state to the converged one (0 or 1: "
+                    "Waa, Wea, J from the solve's factor are as from a fresh one; -1: the "
+                    "factor is older than the solve's last leg).")
       .def_readonly("bisections", &fem::SolveStats::bisections)
       .def_readonly("roundoff_accepted", &fem::SolveStats::roundoff_accepted)
       .def_readonly("residual", &fem::SolveStats::residual)

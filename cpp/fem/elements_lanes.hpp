@@ -1,6 +1,7 @@
 // Four elements at a time: one AVX register (Eigen::Array4d) per scalar of a 3 x 3 matrix,
-// for the SIMD tangent (elements_tangent.cpp). The force loop (elements_simd.cpp) keeps its
-// own inline copies: built on these helpers it ran 1.4-2x slower (measured).
+// for the SIMD tangent (elements_tangent.cpp) and the force loop (elements_simd.cpp). The
+// force loop shares only Mat3L, transpose_times and rotation_of: built on the gather helpers
+// below too (gather_dm_inv, deformation_gradient) it ran 1.4-2x slower (measured).
 #pragma once
 
 #include <Eigen/Core>

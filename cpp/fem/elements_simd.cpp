@@ -1,40 +1,14 @@
 #include "fem/elements_simd.hpp"
 
+#include "fem/elements_lanes.hpp"
+
 namespace fem {
-namespace {
 
-using Lane = Eigen::Array4d;  // one value for each of four elements
-using Mask = Eigen::Array<bool, 4, 1>;
-
-struct Mat3L {
-  Lane a[3][3];
-};
-
-// C = A^T B.
-inline Mat3L transpose_times(const Mat3L& A, const Mat3L& B) {
-  Mat3L C;
-  for (int i = 0; i < 3; ++i) {
-    for (int k = 0; k < 3; ++k)
-      C.a[i][k] = A.a[0][i] * B.a[0][k] + A.a[1][i] * B.a[1][k] + A.a[2][i] * B.a[2][k];
-  }
-  return C;
-}
-
-inline Mat3L rotation_of(const Lane& w, const Lane& x, const Lane& y, const Lane& z) {
-  Mat3L R;
-  R.a[0][0] = 1 - 2 * (y * y + z * z);
-  R.a[0][1] = 2 * (x * y - z * w);
-  R.a[0][2] = 2 * (x * z + y * w);
-  R.a[1][0] = 2 * (x * y + z * w);
-  R.a[1][1] = 1 - 2 * (x * x + z * z);
-  R.a[1][2] = 2 * (y * z - x * w);
-  R.a[2][0] = 2 * (x * z - y * w);
-  R.a[2][1] = 2 * (y * z + x * w);
-  R.a[2][2] = 1 - 2 * (x * x + y * y);
-  return R;
-}
-
-}  // namespace
+using lanes::Lane;
+using lanes::Mask;
+using lanes::Mat3L;
+using lanes::rotation_of;
+using lanes::transpose_times;
 
 int corotational_block(const Model& m, const Points& x, Eigen::Quaterniond* q, int first,
                        Points& f_int, double& energy) {

@@ -231,6 +231,7 @@ const SolveStats& solve_equilibrium(const Model& m, Workspace& ws) {
   check_commands(m, ws);
   ws.stats.iterations = 0;
   ws.stats.factorizations = 0;
+  ws.stats.factor_updates = -1;
   ws.stats.bisections = 0;
   ws.stats.roundoff_accepted = false;
   ws.stats.globalized = false;

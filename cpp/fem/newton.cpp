@@ -14,6 +14,8 @@ namespace {
 // not fall every iteration on a non-convex energy).
 constexpr int kStallWindow = 12;
 constexpr double kStallRatio = 0.5;
+// Lagged policy: at most this many updates on the last solve's factor.
+constexpr int kMaxStaleUpdates = 3;
 
 }  // namespace
 
@@ -36,6 +38,28 @@ void start_or_take_background_factor(const Model& m, Workspace& ws) {
   take_background_factor(ws, false);
 }
 
+// Lagged policy: whether the factor is the one the last converged solve left at most one
+// update from its equilibrium, and the solve starts from that equilibrium (directly, or
+// from a prediction made from it). Any refactorisation since (a fresh J, a failed attempt,
+// the globalised Newton, the background worker) or a state set from outside voids it.
+bool lagged_factor_valid(const Workspace& ws) {
+  const LaggedFactor& lf = ws.lagged;
+  if (lf.factor != ws.factor.get() || lf.generation != ws.factor->generation()) return false;
+  if (!ws.factor->ok() || lf.x.cols() != ws.x.cols()) return false;
+  return ws.x == lf.x || (ws.x_start.cols() == lf.x.cols() && ws.x_start == lf.x);
+}
+
+// Lagged policy, at convergence: remember the factor when it is at most one update old.
+void record_lagged_factor(Workspace& ws, int since_factor) {
+  if (ws.settings.factor_policy != FactorPolicy::Lagged || since_factor < 0 || since_factor > 1) {
+    ws.lagged.factor = nullptr;
+    return;
+  }
+  ws.lagged.factor = ws.factor.get();
+  ws.lagged.generation = ws.factor->generation();
+  ws.lagged.x = ws.x;
+}
+
 // Newton iterations at fixed commands. Throws on failure; the state is then undefined.
 void solve_fixed_commands(const Model& m, Workspace& ws) {
   const SolverSettings& s = ws.settings;
@@ -51,7 +75,12 @@ void solve_fixed_commands(const Model& m, Workspace& ws) {
   ws.anderson.clear();
   ws.double_solves = false;
   int stall_start = 0;  // the iteration of the last halving of the best merit
+  ws.stats.factor_updates = -1;
   if (s.factor_policy == FactorPolicy::Background) start_or_take_background_factor(m, ws);
+  // Updates since the factor's state (-1: the factor is of no state of this solve).
+  int since_factor = ws.factor_current && ws.factor->ok() ? 0 : -1;
+  // Lagged: the first update may use the last solve's factor only if it is still that one.
+  const bool stale_first = s.factor_policy == FactorPolicy::Lagged && lagged_factor_valid(ws);
   for (int it = 0;; ++it) {
     const Measure now = measure(m, ws);
     ws.stats.residual = now.residual;
@@ -60,6 +89,8 @@ void solve_fixed_commands(const Model& m, Workspace& ws) {
     if (ws.stats.history.size() < ws.stats.history.capacity()) ws.stats.history.push_back(merit);
     if (merit <= s.rtol || (s.single_linearization && it == 1)) {
       ws.stats.iterations = it;
+      ws.stats.factor_updates = since_factor;
+      record_lagged_factor(ws, since_factor);
       if (ws.background) ws.background->submit(ws.x, ws.rotation, ws.lambda);
       return;
     }
@@ -73,11 +104,12 @@ void solve_fixed_commands(const Model& m, Workspace& ws) {
       if (merit <= roundoff_floor(m, ws, now)) {
         ws.stats.iterations = it;
         ws.stats.roundoff_accepted = true;
+        ws.stats.factor_updates = since_factor;
+        record_lagged_factor(ws, since_factor);
         if (ws.background) ws.background->submit(ws.x, ws.rotation, ws.lambda);
         return;
       }
-      const bool single_used = s.mixed_precision && s.factor_policy != FactorPolicy::EveryIteration;
-      if (!single_used || ws.double_solves) {
+      if (!single_solves(s) || ws.double_solves) {
         throw ConvergenceError(
             concat("no equilibrium: Newton's method stagnated after ", it,
                    " iterations at relative residual ", now.residual, ", cable constraint ",
@@ -86,6 +118,7 @@ void solve_fixed_commands(const Model& m, Workspace& ws) {
       }
       ws.double_solves = true;
       refactorize(m, ws);
+      since_factor = 0;
       ws.anderson.clear();
       stall_start = it;
     }
@@ -114,6 +147,20 @@ void solve_fixed_commands(const Model& m, Workspace& ws) {
         // Fresh factors arrive from the worker; factorise here only if the iteration stalls.
         refactor = refactor || (it > 3 && merit > 0.9 * previous);
         break;
+      case FactorPolicy::Lagged:
+        // Updates on the factor the last J used (of the last equilibrium or the iterate
+        // before it) while they contract and the merit is above sqrt(rtol); from there one
+        // Newton update on a fresh factor reaches rtol (r_k+1 <= C r_k^2 with C below 1,
+        // measured on the Diamonds), so the converged state is one update from its factor
+        // and J needs no factorisation of its own. Without that factor (first solve, a
+        // state set from outside, after a failure): Newton throughout.
+        if (!stale_first || since_factor >= 0) {
+          refactor = true;
+        } else if (it > 0) {
+          refactor = refactor || merit <= std::sqrt(s.rtol) ||
+                     merit > s.reuse_contraction * previous || it >= kMaxStaleUpdates;
+        }
+        break;
     }
     if (refactor && !(ws.factor_current && ws.factor->ok())) {
       refactorize(m, ws);
@@ -121,10 +168,12 @@ void solve_fixed_commands(const Model& m, Workspace& ws) {
       // of an indefinite one: its iterations converge linearly and are accelerated across
       // refactorisations.
       if (ws.stats.tangent_consistent) ws.anderson.clear();
+      since_factor = 0;
     }
     previous = merit;
     newton_step(m, ws, now, dlambda);
-    const bool modified = s.anderson_depth > 0 && s.factor_policy != FactorPolicy::EveryIteration;
+    const bool modified = s.anderson_depth > 0 && s.factor_policy != FactorPolicy::EveryIteration &&
+                          s.factor_policy != FactorPolicy::Lagged;
     if (modified || (!ws.stats.tangent_consistent && it > 0)) accelerate(m, ws, dlambda);
     ws.x_backup = ws.x;
     ws.lambda_backup = ws.lambda;
@@ -136,6 +185,7 @@ void solve_fixed_commands(const Model& m, Workspace& ws) {
           concat("at Newton iteration ", it + 1, " even after 10 step halvings"));
     }
     ws.factor_current = false;
+    if (since_factor >= 0) since_factor += 1;
   }
 }
 

@@ -89,8 +89,7 @@ void newton_step(const Model& m, Workspace& ws, const Measure& now, SmallVec& dl
   auto t0 = StepClock::now();
   update_actuator_solves(m, ws);
   // Modified Newton only needs an approximate inverse: the residual is exact anyway.
-  const bool single = ws.settings.mixed_precision && !ws.double_solves && ws.factor->has_single() &&
-                      ws.settings.factor_policy != FactorPolicy::EveryIteration;
+  const bool single = single_solves(ws.settings) && !ws.double_solves && ws.factor->has_single();
   if (now.residual <= 0.1 * ws.settings.rtol) {
     // Forces already balanced (a new cable command from an equilibrium): only the cables move.
     ws.y0.setZero();

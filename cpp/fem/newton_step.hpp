@@ -16,6 +16,13 @@ inline double seconds_since(StepClock::time_point t0) {
   return std::chrono::duration<double>(StepClock::now() - t0).count();
 }
 
+// Whether Newton updates solve on the factor's single-precision copy: the modified-Newton
+// policies only (plain Newton and lagged solve in double precision, as before).
+inline bool single_solves(const SolverSettings& s) {
+  return s.mixed_precision && s.factor_policy != FactorPolicy::EveryIteration &&
+         s.factor_policy != FactorPolicy::Lagged;
+}
+
 struct Measure {
   double residual;    // |r| / |f_ext|
   double constraint;  // worst cable complementarity violation / rest length

@@ -216,7 +216,7 @@ void set_setting(SolverSettings& s, const std::string& name, const SettingValue&
 
 const std::vector<std::string>& factor_policy_names() {
   static const std::vector<std::string> names{"every_iteration", "every_step", "reuse",
-                                              "background"};
+                                              "background", "lagged"};
   return names;
 }
 

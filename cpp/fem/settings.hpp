@@ -17,6 +17,7 @@ enum class FactorPolicy {
   EveryStep,       // once per solve (again if it stops contracting), then modified Newton
   Reuse,       // keep the factor across solves; refactorise when an iteration contracts too little
   Background,  // like Reuse, but a worker thread refactorises at each new equilibrium
+  Lagged,      // the first update on the last solve's factor, then Newton (fresh each update)
 };
 
 // When the globalised Newton (globalized.hpp) is used instead of plain Newton.

@@ -24,6 +24,10 @@ enum class CableMode { Displacement, Force };
 struct SolveStats {
   int iterations = 0;
   int factorizations = 0;
+  // Newton updates from the factor's state to the returned one: 0 or 1 when the factor is of
+  // the converged state or of the iterate before it (Waa, Wea, J from it are then those of a
+  // fresh factor to within the last update); -1 when the factor predates the solve's last leg.
+  int factor_updates = -1;
   int bisections = 0;
   bool roundoff_accepted = false;  // converged at round-off level above rtol (stagnation)
   double residual = 0.0;           // relative residual |r| / |f_ext| at exit
@@ -34,6 +38,14 @@ struct SolveStats {
   double t_elements = 0, t_assembly = 0, t_factor = 0, t_solve = 0, t_compliance = 0;
   std::vector<double> history;  // max(residual, constraint) at each iteration of the last leg
   void clear_times() { t_elements = t_assembly = t_factor = t_solve = t_compliance = 0; }
+};
+
+// Lagged policy (newton.cpp): the factor the last converged solve left at most one update
+// from its equilibrium x (object and generation), for the first update of the next solve.
+struct LaggedFactor {
+  const void* factor = nullptr;
+  long generation = -1;
+  Points x;
 };
 
 struct Workspace {
@@ -68,6 +80,7 @@ struct Workspace {
   bool factor_current = false;                       // factor matches K at the current state
   int factor_age = 0;                                // solves since the last factorisation
   long tangent_fallbacks = 0;  // factorisations that needed the PSD fallback (cumulative)
+  LaggedFactor lagged;
 
   // Constraint projections: Haᵀ (n_free x n_a) and Heᵀ (n_free x n_e), their forward solves
   // Y = L^-1 P Hᵀ, and the compliance matrices of eqs. (3)-(7).

@@ -9,7 +9,7 @@ Examples
 --------
 >>> from softservo.solver_settings import FACTOR_POLICIES, settings_from
 >>> FACTOR_POLICIES
-('every_iteration', 'every_step', 'reuse', 'background')
+('every_iteration', 'every_step', 'reuse', 'background', 'lagged')
 >>> settings_from({"factor_policy": "reuse", "rtol": 1e-5}).factor_policy
 'reuse'
 """
@@ -99,9 +99,10 @@ def settings_from(values: Mapping[str, Any]) -> _fem.SolverSettings:
 
 #: The factor policy of a scene whose ``[solver]`` table sets none: the fastest model step
 #: whose Ĵ stays within 1% of a fresh one under the predictor's exact-Ĵ rule (a fresh factor
-#: at each converged state unless the solve's own is at most one Newton step old), measured
-#: on every mesh of docs/benchmarks.md (`softservo bench SCENE` measures it again).
-DEFAULT_FACTOR_POLICY = "reuse"
+#: at each converged state unless the solve's own is at most one Newton update from it):
+#: ``lagged``, one factorisation per step and none for Ĵ, measured on SOFA's Diamond in
+#: docs/benchmarks.md (`softservo bench SCENE` measures it again).
+DEFAULT_FACTOR_POLICY = "lagged"
 
 
 def scene_solver(values: Mapping[str, Any]) -> dict[str, Any]:

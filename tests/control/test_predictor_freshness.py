@@ -16,10 +16,18 @@ from softservo.control.predictor import FreshJacobianModel, ModelRobot
 class RecordingModel(AnalyticRobot):
     """A `FreshJacobianModel`: analytic, with FEM-like policy and statistics; records ``fresh``."""
 
-    def __init__(self, policy: str, iterations: int = 1, factorizations: int = 1) -> None:
+    def __init__(
+        self,
+        policy: str,
+        iterations: int = 1,
+        factorizations: int = 1,
+        factor_updates: int | None = None,
+    ) -> None:
         super().__init__()
         self.factor_policy = policy
         self.stats = SimpleNamespace(iterations=iterations, factorizations=factorizations)
+        if factor_updates is not None:
+            self.stats.factor_updates = factor_updates
         self.asked: list[bool] = []
         self._depth = 0  # the analytic methods call each other: record outer calls only
 
@@ -53,6 +61,25 @@ class RecordingModel(AnalyticRobot):
 )
 def test_default_freshness_follows_policy_and_solve(policy, iterations, factorizations, fresh):
     model = RecordingModel(policy, iterations, factorizations)
+    SimulationPredictor(model).state()
+    assert model.asked == [fresh, fresh]
+
+
+@pytest.mark.parametrize(
+    ("policy", "factor_updates", "fresh"),
+    [
+        ("lagged", 1, False),  # factorised at the iterate before the converged one
+        ("lagged", -1, True),  # converged on the last solve's factor: older
+        ("every_step", 1, False),
+        ("every_step", 2, True),
+        ("reuse", 0, False),  # the factor is of the converged state itself
+        ("reuse", 3, True),
+        ("every_iteration", -1, True),
+        ("background", 1, True),  # J may take the worker's factor of an older state
+    ],
+)
+def test_the_cores_factor_updates_decide_where_it_reports_them(policy, factor_updates, fresh):
+    model = RecordingModel(policy, iterations=2, factorizations=1, factor_updates=factor_updates)
     SimulationPredictor(model).state()
     assert model.asked == [fresh, fresh]
 

@@ -136,9 +136,9 @@ def test_plant_solver_keys_are_the_core_settings(write_scene):
 
 
 def test_a_scene_without_a_factor_policy_gets_the_default_one(write_scene):
-    assert scene_solver({}) == {"factor_policy": "reuse"}
+    assert scene_solver({}) == {"factor_policy": "lagged"}
     robot = softservo.load_scene(write_scene("[solver]\nrtol = 1e-7\n"))
-    assert robot.workspace.factor_policy == "reuse" and robot.workspace.rtol == 1e-7
+    assert robot.workspace.factor_policy == "lagged" and robot.workspace.rtol == 1e-7
     robot = softservo.load_scene(write_scene('[solver]\nfactor_policy = "every_step"\n'))
     assert robot.workspace.factor_policy == "every_step"
 

@@ -117,3 +117,76 @@ def test_background_wait_keeps_the_factor_one_equilibrium_old(diamond):
     run = measure_policy(diamond, "background_wait", commands(4, 14), 4)
     assert max(run.j_error) <= 0.01
     assert max(run.residual) <= 1e-6
+
+
+def test_lagged_factorises_once_per_step_one_update_from_convergence():
+    # After the first solve: the first update(s) on the last solve's factor, one fresh factor
+    # at the next iterate, converged one update from it, so the solve's factor gives J as a
+    # fresh one does (to the last update).
+    robot = softservo.load_scene("diamond")
+    robot.workspace.factor_policy = "lagged"
+    reference = robot.spawn()
+    reference.workspace.factor_policy = "every_iteration"
+    for k in range(6):
+        robot.set_cable_displacement(circle(k))
+        reference.set_cable_displacement(circle(k))
+        assert robot.stats.residual <= robot.workspace.rtol
+        assert np.abs(robot.effector_position() - reference.effector_position()).max() < 1e-7
+        assert robot.stats.factor_updates == 1
+        if k == 0:  # the settled state's factor is another policy's: Newton
+            assert robot.stats.factorizations == robot.stats.iterations
+        else:
+            assert robot.stats.factorizations == 1 < robot.stats.iterations
+        stale = robot.jacobian(fresh=False)
+        fresh = reference.jacobian(fresh=True)
+        assert np.linalg.norm(stale - fresh) <= 1e-3 * np.linalg.norm(fresh)
+
+
+def test_lagged_takes_newton_when_the_last_factor_is_not_the_last_solves():
+    robot = softservo.load_scene("diamond")
+    ws = robot.workspace
+    ws.factor_policy = "lagged"
+    robot.set_cable_displacement(circle(0))
+    robot.set_cable_displacement(circle(1))
+    assert robot.stats.factorizations < robot.stats.iterations  # the stale first update
+    robot.jacobian(fresh=True)  # a factor of another state...
+    ws.positions = robot.node_positions() * 1.0001  # ...and a state set from outside
+    robot.set_cable_displacement(circle(2))
+    assert robot.stats.factorizations == robot.stats.iterations  # Newton from the start
+
+
+def test_lagged_reaches_newtons_equilibrium_after_a_large_command_step():
+    # A 10.8 mm step: the first update on the last solve's factor leaves a large residual
+    # (as plain Newton's does from there); fresh factors from then on converge to the same
+    # equilibrium in at most one more iteration than Newton.
+    robot = softservo.load_scene("diamond")
+    robot.workspace.factor_policy = "lagged"
+    reference = robot.spawn()
+    reference.workspace.factor_policy = "every_iteration"
+    for r in (robot, reference):
+        r.set_cable_displacement(np.full(4, 1.2e-3))
+        r.set_cable_displacement(np.array([0.012, 0.0012, 0.0012, 0.0012]))
+    assert robot.stats.residual <= robot.workspace.rtol
+    assert robot.stats.factor_updates == 1
+    assert robot.stats.iterations <= reference.stats.iterations + 1
+    assert robot.stats.factorizations == robot.stats.iterations - 1  # the residual grew
+    assert np.abs(robot.effector_position() - reference.effector_position()).max() < 1e-7
+
+
+def test_factor_updates_count_from_the_factors_state():
+    robot = softservo.load_scene("diamond")
+    ws = robot.workspace
+    ws.predictor_order = 0
+    ws.factor_policy = "every_iteration"
+    robot.set_cable_displacement(np.full(4, 1e-3))
+    assert robot.stats.factor_updates == 1  # factorised at the last iterate
+    ws.factor_policy = "every_step"
+    robot.set_cable_displacement(np.full(4, 1.05e-3))  # one factor, modified Newton on it
+    assert robot.stats.factorizations == 1
+    assert robot.stats.factor_updates == robot.stats.iterations >= 2
+    ws.factor_policy = "reuse"
+    robot.set_cable_displacement(np.full(4, 1.07e-3))  # on the factor of the last solve
+    assert robot.stats.factorizations == 0 and robot.stats.factor_updates == -1
+    robot.jacobian(fresh=True)  # factorises the converged state
+    robot.set_cable_displacement(np.full(4, 1.07e-3))  # already there: no update
+    assert robot.stats.iterations == 0 and robot.stats.factor_updates == 0

@@ -92,7 +92,7 @@ class FreshJacobianModel(ModelRobot, Protocol):
 
     @property
     def factor_policy(self) -> str:
-        """When the solver refactorises: every_iteration, every_step, reuse, background."""
+        """When the solver refactorises: every_iteration, every_step, reuse, background, lagged."""
         ...
 
     @property
@@ -164,11 +164,13 @@ class SimulationPredictor:
         For a `FreshJacobianModel` (the FEM Robot; other models always give a fresh Ĵ): True
         factorises K at the converged state; False uses the factor the solve left. None
         (default) decides after every solve, from the model's factor policy and solve
-        statistics: the solve's own factor where it is one update from the converged state
-        (``every_iteration``; ``every_step`` when the solve factorised once and took one
-        iteration: Ĵ within 0.02% of a fresh one, at no extra cost), a fresh factor
-        otherwise (longer ``every_step`` solves: up to 0.98% off; ``reuse`` and
-        ``background``: 1.6-3.3% off, see docs/benchmarks.md).
+        statistics: the solve's own factor where the converged state is at most one update
+        from the factor's (``stats.factor_updates`` 0 or 1: always with ``every_iteration``
+        and ``lagged``, with ``every_step`` when the solve took one iteration; Ĵ within
+        0.02% of a fresh one at no extra cost), a fresh factor otherwise (an older factor:
+        up to 0.98% off with ``every_step``, 1.6-3.3% with ``reuse`` and ``background``, see
+        docs/benchmarks.md). ``background`` always gets a fresh factor (Ĵ may take the
+        worker's); a model without ``factor_updates`` is judged from its policy alone.
 
     Examples
     --------
@@ -246,10 +248,16 @@ class SimulationPredictor:
         if self.fresh_jacobian is not None:
             return bool(self.fresh_jacobian)
         policy = model.factor_policy
+        if policy == "background":
+            return True  # Ĵ may take the worker's factor of an older state (background_wait)
+        stats = model.stats
+        updates = getattr(stats, "factor_updates", None)
+        if updates is not None:
+            # The core counts the updates from the factor's state to the converged one.
+            return not 0 <= int(updates) <= 1
         if policy == "every_iteration":
             return False  # factorised at the last iterate: one Newton step from convergence
         if policy == "every_step":
-            stats = model.stats
             recent = stats.factorizations == 1 and 1 <= stats.iterations <= _RECENT_ITERATIONS
             return not recent
         return True
