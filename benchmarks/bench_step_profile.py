@@ -180,7 +180,9 @@ def print_tables(result: dict[str, Any], console: Console) -> None:
     console.print(
         f"{mc['cpu']}, {mc['cores']} cores; load average {mc['load_average_start'][0]:.2f} at "
         f"start, {result['load_average_end'][0]:.2f} at end. 'other' = wall - the core's phase "
-        "timers (cables, residual, LCP set-up, bindings); phase timers are wall-clock."
+        "timers (cables, residual, LCP set-up, bindings); phase timers are wall-clock; "
+        "'compl' includes a factorisation that J takes (also counted in assembly and "
+        "factor, so 'other' can go negative)."
     )
 
 
