@@ -190,3 +190,25 @@ def test_factor_updates_count_from_the_factors_state():
     robot.jacobian(fresh=True)  # factorises the converged state
     robot.set_cable_displacement(np.full(4, 1.07e-3))  # already there: no update
     assert robot.stats.iterations == 0 and robot.stats.factor_updates == 0
+
+
+def test_lagged_falls_back_to_command_substeps_and_ends_one_update_from_its_factor():
+    # Three iterations are too few for the 10.8 mm step: the direct attempt fails, the
+    # command sub-steps (each leg's first updates on the last leg's factor) reach it.
+    robot = softservo.load_scene("diamond")
+    ws = robot.workspace
+    ws.factor_policy = "lagged"
+    ws.globalization = "off"
+    reference = robot.spawn()
+    reference.workspace.factor_policy = "every_iteration"
+    big = np.array([0.012, 0.0012, 0.0012, 0.0012])
+    for r in (robot, reference):
+        r.set_cable_displacement(np.full(4, 1.2e-3))
+    ws.max_iterations = 3
+    robot.set_cable_displacement(big)
+    reference.set_cable_displacement(big)
+    assert robot.stats.bisections > 0 and robot.stats.residual <= ws.rtol
+    assert robot.stats.factor_updates == 1
+    assert np.abs(robot.effector_position() - reference.effector_position()).max() < 1e-7
+    stale, fresh = robot.jacobian(fresh=False), reference.jacobian(fresh=True)
+    assert np.linalg.norm(stale - fresh) <= 1e-3 * np.linalg.norm(fresh)
