@@ -206,10 +206,15 @@ void newton(const ReducedModel& m, ReducedState& st) {
     st.rotation0 = st.rotation;
     st.evaluated = false;
     st.tangent_current = false;
+    // The first update's trial rarely converges (its tangent is the last solve's): its tangent
+    // pass is fused with the force pass (one sweep over the element maps).
+    const bool with_tangent = it == 0;
     double alpha = 1.0;
     for (int halvings = 0;; ++halvings) {
       st.q = st.q0 + alpha * st.dq;
-      const int inverted = reduced_passes::forces(m, st, st.q);
+      const int inverted =
+          with_tangent ? reduced_passes::forces_and_tangent(m, st, st.q, st.settings.tangent)
+                       : reduced_passes::forces(m, st, st.q);
       if (inverted < 0) break;
       st.rotation = st.rotation0;
       if (halvings == 10) {
@@ -219,6 +224,10 @@ void newton(const ReducedModel& m, ReducedState& st) {
                                    concat("in reduced Newton iteration ", it));
       }
       alpha *= 0.5;
+    }
+    if (with_tangent) {
+      st.q_tangent = st.q;
+      st.tangent_current = true;
     }
     st.lambda = st.lam;
     evaluate_points(m, st, st.q);
@@ -411,7 +420,7 @@ void reduced_reset(const ReducedModel& m, ReducedState& st) {
   st.effector.setZero(m.n_effector_dofs());
   st.Ha.setZero(na, r);
   st.cable_hessian.assign(na, MatX::Zero(r, r));
-  st.element_FR.setZero(18, m.n_elements);
+  st.element_FR.setZero(27, m.n_elements);
   st.Zc.setZero(m.padded_modes, 4 * kTangentChunk);
   st.Wc.setZero(m.padded_modes, 4 * kTangentChunk);
   st.seg_grad.setZero(r);

@@ -38,27 +38,37 @@ void add_element_force(const ReducedModel& m, int e, const Vec9& v, VecX& f) {
   const int P = m.padded_modes;
   const double* A = element_base(m, e);
   for (int i = 0; i < P; i += 4) {
-    Vec4 acc = f.segment<4>(i);
-    for (int k = 0; k < 9; ++k) acc += Eigen::Map<const Vec4>(A + k * P + i) * v[k];
-    f.segment<4>(i) = acc;
+    // Three independent sums: one chain of nine FMAs per block was latency-bound.
+    Vec4 acc[3] = {f.segment<4>(i), Vec4::Zero(), Vec4::Zero()};
+    for (int k = 0; k < 9; ++k) acc[k % 3] += Eigen::Map<const Vec4>(A + k * P + i) * v[k];
+    f.segment<4>(i) = acc[0] + acc[1] + acc[2];
   }
 }
 
 // Rows i..i+4B of Z = A_e^T g (padded_modes x 4, column-major with leading dimension P) and of
-// W = Z c for c = diag(c00, C) (C 3 x 3 symmetric): B blocks of 4 modes share each g broadcast.
+// W = Z c for c = diag(c00, C) (C 3 x 3 symmetric). g = (vec R, vec R[e_k]x) has 27 non-zeros:
+// R[e_0]x = (0, R_2, -R_1), R[e_1]x = (-R_2, 0, R_0), R[e_2]x = (R_1, -R_0, 0) by columns R_j.
+// B blocks of 4 modes share each broadcast of R.
 template <int B>
-void element_z_rows(const double* A, int P, int i, const Eigen::Matrix<double, 9, 4>& g, double c00,
-                    const Mat3& C, double* Z, double* W) {
+void element_z_rows(const double* A, int P, int i, const double* R, double c00, const Mat3& C,
+                    double* Z, double* W) {
   Vec4 z[B][4];
   for (int b = 0; b < B; ++b) {
     for (int c = 0; c < 4; ++c) z[b][c].setZero();
   }
-  for (int k = 0; k < 9; ++k) {
-    Vec4 a[B];
-    for (int b = 0; b < B; ++b) a[b] = Eigen::Map<const Vec4>(A + k * P + i + 4 * b);
-    for (int c = 0; c < 4; ++c) {
-      const double gkc = g(k, c);
-      for (int b = 0; b < B; ++b) z[b][c] += a[b] * gkc;
+  for (int row = 0; row < 3; ++row) {
+    Vec4 a0[B], a1[B], a2[B];  // rows of A_e for the entries (row, column 0 / 1 / 2) of dF
+    for (int b = 0; b < B; ++b) {
+      a0[b] = Eigen::Map<const Vec4>(A + row * P + i + 4 * b);
+      a1[b] = Eigen::Map<const Vec4>(A + (3 + row) * P + i + 4 * b);
+      a2[b] = Eigen::Map<const Vec4>(A + (6 + row) * P + i + 4 * b);
+    }
+    const double r0 = R[row], r1 = R[3 + row], r2 = R[6 + row];  // R(row, 0..2)
+    for (int b = 0; b < B; ++b) {
+      z[b][0] += a0[b] * r0 + a1[b] * r1 + a2[b] * r2;
+      z[b][1] += a1[b] * r2 - a2[b] * r1;
+      z[b][2] += a2[b] * r0 - a0[b] * r2;
+      z[b][3] += a0[b] * r1 - a1[b] * r0;
     }
   }
   for (int b = 0; b < B; ++b) {
@@ -151,120 +161,174 @@ void rank_update(MatX& K, const MatX& Z, const MatX& W, int cols) {
 
 }  // namespace
 
-int forces(const ReducedModel& m, ReducedState& st, const VecX& q) {
-  const int P = m.padded_modes, n = m.n_elements;
-  ++st.stats.force_evaluations;
-  st.qp.setZero(P);
-  st.qp.head(m.modes) = q;
-  st.fp.setZero(P);
-  for (int e0 = 0; e0 < n; e0 += 4) {
-    const int count = std::min(4, n - e0);
-    Mat3L F;
-    Lane qw = Lane::Ones(), qx = Lane::Zero(), qy = Lane::Zero(), qz = Lane::Zero();
+namespace {
+
+// The consistent twist coefficients D = c (tr(S) I - S)^-1, c = lambda tr(S - I) - 2 mu, with S =
+// sym(R^T F) (corotational_twist's Consistent kind, which computes the same), in lanes.
+void twist_lanes(const ReducedModel& m, const Mat3L& F, const Mat3L& R, Lane D[3][3]) {
+  const Mat3L A = lanes::transpose_times(R, F);
+  const Lane s00 = A.a[0][0], s11 = A.a[1][1], s22 = A.a[2][2];
+  const Lane s01 = 0.5 * (A.a[0][1] + A.a[1][0]), s02 = 0.5 * (A.a[0][2] + A.a[2][0]);
+  const Lane s12 = 0.5 * (A.a[1][2] + A.a[2][1]);
+  const Lane tr = s00 + s11 + s22;
+  const Lane m00 = tr - s00, m11 = tr - s11, m22 = tr - s22;
+  const Lane m01 = -s01, m02 = -s02, m12 = -s12;
+  const Lane c00 = m11 * m22 - m12 * m12, c01 = m02 * m12 - m01 * m22;
+  const Lane c02 = m01 * m12 - m02 * m11, c11 = m00 * m22 - m02 * m02;
+  const Lane c12 = m01 * m02 - m00 * m12, c22 = m00 * m11 - m01 * m01;
+  const Lane det = m00 * c00 + m01 * c01 + m02 * c02;
+  const Lane c = (m.lambda * (tr - 3.0) - 2.0 * m.mu) / det;
+  D[0][0] = c * c00;
+  D[1][1] = c * c11;
+  D[2][2] = c * c22;
+  D[0][1] = D[1][0] = c * c01;
+  D[0][2] = D[2][0] = c * c02;
+  D[1][2] = D[2][1] = c * c12;
+}
+
+// Forces of elements e0..e0+3 (those below n) added to st.fp, with vec F, vec R and the
+// consistent twist D of each in st.element_FR. Returns the first inverted element, or -1.
+int force_block(const ReducedModel& m, ReducedState& st, int e0) {
+  const int count = std::min(4, m.n_elements - e0);
+  Mat3L F;
+  Lane qw = Lane::Ones(), qx = Lane::Zero(), qy = Lane::Zero(), qz = Lane::Zero();
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) F.a[i][j] = Lane::Constant(i == j ? 1.0 : 0.0);
+  }
+  for (int l = 0; l < count; ++l) {
+    Eigen::Map<Vec9> f(st.element_FR.col(e0 + l).data());
+    f = element_strain(m, e0 + l, st.qp);
+    f[0] += 1.0;
+    f[4] += 1.0;
+    f[8] += 1.0;
     for (int i = 0; i < 3; ++i) {
-      for (int j = 0; j < 3; ++j) F.a[i][j] = Lane::Constant(i == j ? 1.0 : 0.0);
+      for (int j = 0; j < 3; ++j) F.a[i][j][l] = f[i + 3 * j];
     }
-    for (int l = 0; l < count; ++l) {
-      Eigen::Map<Vec9> f(st.element_FR.col(e0 + l).data());
-      f = element_strain(m, e0 + l, st.qp);
-      f[0] += 1.0;
-      f[4] += 1.0;
-      f[8] += 1.0;
+    const Eigen::Quaterniond& r = st.rotation[e0 + l];
+    qw[l] = r.w();
+    qx[l] = r.x();
+    qy[l] = r.y();
+    qz[l] = r.z();
+  }
+  const Lane det = F.a[0][0] * (F.a[1][1] * F.a[2][2] - F.a[1][2] * F.a[2][1]) -
+                   F.a[0][1] * (F.a[1][0] * F.a[2][2] - F.a[1][2] * F.a[2][0]) +
+                   F.a[0][2] * (F.a[1][0] * F.a[2][1] - F.a[1][1] * F.a[2][0]);
+  for (int l = 0; l < count; ++l) {
+    if (!(det[l] > 0)) return e0 + l;
+  }
+  Mat3L R;
+  const Mask gave_up = polar_lanes(F, qw, qx, qy, qz, R);
+  for (int l = 0; l < count; ++l) {
+    Eigen::Quaterniond& rot = st.rotation[e0 + l];
+    if (gave_up[l]) {
+      Mat3 Fl, Rl;
       for (int i = 0; i < 3; ++i) {
-        for (int j = 0; j < 3; ++j) F.a[i][j][l] = f[i + 3 * j];
+        for (int j = 0; j < 3; ++j) Fl(i, j) = F.a[i][j][l];
       }
-      const Eigen::Quaterniond& r = st.rotation[e0 + l];
-      qw[l] = r.w();
-      qx[l] = r.x();
-      qy[l] = r.y();
-      qz[l] = r.z();
-    }
-    const Lane det = F.a[0][0] * (F.a[1][1] * F.a[2][2] - F.a[1][2] * F.a[2][1]) -
-                     F.a[0][1] * (F.a[1][0] * F.a[2][2] - F.a[1][2] * F.a[2][0]) +
-                     F.a[0][2] * (F.a[1][0] * F.a[2][1] - F.a[1][1] * F.a[2][0]);
-    for (int l = 0; l < count; ++l) {
-      if (!(det[l] > 0)) {
-        st.f_int = st.fp.head(m.modes);
-        return e0 + l;
+      polar_rotation(Fl, rot, Rl);  // det F > 0 here
+      for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) R.a[i][j][l] = Rl(i, j);
       }
+    } else {
+      rot = Eigen::Quaterniond(qw[l], qx[l], qy[l], qz[l]);
     }
-    Mat3L R;
-    const Mask gave_up = polar_lanes(F, qw, qx, qy, qz, R);
-    for (int l = 0; l < count; ++l) {
-      Eigen::Quaterniond& rot = st.rotation[e0 + l];
-      if (gave_up[l]) {
-        Mat3 Fl, Rl;
-        for (int i = 0; i < 3; ++i) {
-          for (int j = 0; j < 3; ++j) Fl(i, j) = F.a[i][j][l];
-        }
-        polar_rotation(Fl, rot, Rl);  // det F > 0 here
-        for (int i = 0; i < 3; ++i) {
-          for (int j = 0; j < 3; ++j) R.a[i][j][l] = Rl(i, j);
-        }
-      } else {
-        rot = Eigen::Quaterniond(qw[l], qx[l], qy[l], qz[l]);
+  }
+  Lane D[3][3];
+  twist_lanes(m, F, R, D);
+  // P = 2 mu (F - R) + lambda tr(R^T F - I) R (corotational_stress), weighted.
+  Lane tr = Lane::Constant(-3.0);
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) tr += R.a[i][j] * F.a[i][j];
+  }
+  const Lane lt = m.lambda * tr;
+  for (int l = 0; l < count; ++l) {
+    const int e = e0 + l;
+    double* fr = st.element_FR.col(e).data();
+    const double w = m.element_weights[e];
+    Vec9 wP;
+    for (int j = 0; j < 3; ++j) {
+      for (int i = 0; i < 3; ++i) {
+        const double r = R.a[i][j][l];
+        fr[9 + i + 3 * j] = r;
+        fr[18 + i + 3 * j] = D[i][j][l];
+        wP[i + 3 * j] = w * (2.0 * m.mu * (F.a[i][j][l] - r) + lt[l] * r);
       }
     }
-    // P = 2 mu (F - R) + lambda tr(R^T F - I) R (corotational_stress), weighted.
-    Lane tr = Lane::Constant(-3.0);
-    for (int i = 0; i < 3; ++i) {
-      for (int j = 0; j < 3; ++j) tr += R.a[i][j] * F.a[i][j];
-    }
-    const Lane lt = m.lambda * tr;
-    for (int l = 0; l < count; ++l) {
-      const int e = e0 + l;
-      double* fr = st.element_FR.col(e).data();
-      const double w = m.element_weights[e];
-      Vec9 wP;
-      for (int j = 0; j < 3; ++j) {
-        for (int i = 0; i < 3; ++i) {
-          const double r = R.a[i][j][l];
-          fr[9 + i + 3 * j] = r;
-          wP[i + 3 * j] = w * (2.0 * m.mu * (F.a[i][j][l] - r) + lt[l] * r);
-        }
-      }
-      add_element_force(m, e, wP, st.fp);
-    }
+    add_element_force(m, e, wP, st.fp);
+  }
+  return -1;
+}
+
+// Z_e^T and (c_e Z_e)^T of element e into columns 4 l .. 4 l + 3 of st.Zc and st.Wc.
+void element_columns(const ReducedModel& m, ReducedState& st, int e, int l, TangentKind kind) {
+  const int P = m.padded_modes;
+  const double* fr = st.element_FR.col(e).data();
+  Mat3 D;
+  if (kind == TangentKind::Consistent) {
+    D = Eigen::Map<const Mat3>(fr + 18);
+  } else {
+    bool projected = false;
+    D = corotational_twist(Eigen::Map<const Mat3>(fr), Eigen::Map<const Mat3>(fr + 9), m.mu,
+                           m.lambda, kind, projected);
+  }
+  const double wv = m.element_weights[e];
+  const Mat3 C = wv * D;
+  const double* A = element_base(m, e);
+  double* Z = st.Zc.col(4 * l).data();
+  double* W = st.Wc.col(4 * l).data();
+  int i = 0;
+  for (; i + 8 <= P; i += 8) element_z_rows<2>(A, P, i, fr + 9, m.lambda * wv, C, Z, W);
+  if (i < P) element_z_rows<1>(A, P, i, fr + 9, m.lambda * wv, C, Z, W);
+}
+
+void start_forces(const ReducedModel& m, ReducedState& st, const VecX& q) {
+  ++st.stats.force_evaluations;
+  st.qp.setZero(m.padded_modes);
+  st.qp.head(m.modes) = q;
+  st.fp.setZero(m.padded_modes);
+}
+
+}  // namespace
+
+int forces(const ReducedModel& m, ReducedState& st, const VecX& q) {
+  start_forces(m, st, q);
+  for (int e0 = 0; e0 < m.n_elements; e0 += 4) {
+    const int bad = force_block(m, st, e0);
+    if (bad >= 0) return bad;
   }
   st.f_int = st.fp.head(m.modes);
   return -1;
 }
 
 void tangent(const ReducedModel& m, ReducedState& st, TangentKind kind) {
-  const int P = m.padded_modes, n = m.n_elements;
-  const int chunk = static_cast<int>(st.Zc.cols()) / 4;
+  const int n = m.n_elements, chunk = static_cast<int>(st.Zc.cols()) / 4;
   ++st.stats.tangent_evaluations;
-  Mat3 twist[3];
-  for (int k = 0; k < 3; ++k) twist[k] = cross_matrix(Vec3::Unit(k));
-  st.Kp.setZero(P, P);
-  // Chunks of elements whose Z_e^T and (c_e Z_e)^T (P x 4 each) stay in the L1 cache.
+  st.Kp.setZero(m.padded_modes, m.padded_modes);
   for (int e0 = 0; e0 < n; e0 += chunk) {
     const int count = std::min(chunk, n - e0);
-    for (int l = 0; l < count; ++l) {
-      const int e = e0 + l;
-      const Eigen::Map<const Mat3> F(st.element_FR.col(e).data());
-      const Eigen::Map<const Mat3> R(st.element_FR.col(e).data() + 9);
-      bool projected = false;
-      const Mat3 D = corotational_twist(F, R, m.mu, m.lambda, kind, projected);
-      Eigen::Matrix<double, 9, 4> g;  // columns vec R, vec R[e_k]x
-      g.col(0) = Eigen::Map<const Vec9>(R.data());
-      for (int k = 0; k < 3; ++k) {
-        const Mat3 t = R * twist[k];
-        g.col(k + 1) = Eigen::Map<const Vec9>(t.data());
-      }
-      // Z_e^T and (c_e Z_e)^T into columns 4 l .. 4 l + 3 of Zc and Wc.
-      const double wv = m.element_weights[e];
-      const Mat3 C = wv * D;
-      const double* A = element_base(m, e);
-      double* Z = st.Zc.col(4 * l).data();
-      double* W = st.Wc.col(4 * l).data();
-      int i = 0;
-      for (; i + 8 <= P; i += 8) element_z_rows<2>(A, P, i, g, m.lambda * wv, C, Z, W);
-      if (i < P) element_z_rows<1>(A, P, i, g, m.lambda * wv, C, Z, W);
-    }
+    for (int l = 0; l < count; ++l) element_columns(m, st, e0 + l, l, kind);
     rank_update(st.Kp, st.Zc, st.Wc, 4 * count);
   }
   st.K = m.K_const + st.Kp.topLeftCorner(m.modes, m.modes);
+}
+
+int forces_and_tangent(const ReducedModel& m, ReducedState& st, const VecX& q, TangentKind kind) {
+  const int n = m.n_elements, chunk = static_cast<int>(st.Zc.cols()) / 4;
+  start_forces(m, st, q);
+  st.Kp.setZero(m.padded_modes, m.padded_modes);
+  for (int e0 = 0; e0 < n; e0 += chunk) {
+    const int count = std::min(chunk, n - e0);
+    for (int b = 0; b < count; b += 4) {
+      const int bad = force_block(m, st, e0 + b);
+      if (bad >= 0) return bad;
+    }
+    for (int l = 0; l < count; ++l) element_columns(m, st, e0 + l, l, kind);
+    rank_update(st.Kp, st.Zc, st.Wc, 4 * count);
+  }
+  ++st.stats.tangent_evaluations;
+  st.f_int = st.fp.head(m.modes);
+  st.K = m.K_const + st.Kp.topLeftCorner(m.modes, m.modes);
+  return -1;
 }
 
 double element_det(const ReducedModel& m, const VecX& q, int e) {

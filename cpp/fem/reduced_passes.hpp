@@ -8,8 +8,9 @@
 
 namespace fem::reduced_passes {
 
-// Forces of the sampled elements at q into st.f_int; keeps vec F and vec R of each element in
-// st.element_FR for the tangent pass and its rotation in st.rotation (the next warm start).
+// Forces of the sampled elements at q into st.f_int; keeps vec F, vec R and the consistent twist
+// coefficients D (corotational_twist) of each element in st.element_FR (27 x n) for the tangent
+// pass, and its rotation in st.rotation (the next warm start).
 // Returns the first inverted element (det F <= 0), or -1.
 int forces(const ReducedModel& m, ReducedState& st, const VecX& q);
 
@@ -17,6 +18,10 @@ int forces(const ReducedModel& m, ReducedState& st, const VecX& q);
 // sum_e Z_e^T c_e Z_e with Z_e = g_e^T A_e (4 x r) and c_e = w_e V_e diag(lambda, D_e). Only the
 // lower triangle is meaningful (the Cholesky factorisation reads no other).
 void tangent(const ReducedModel& m, ReducedState& st, TangentKind kind);
+
+// Both passes in one sweep over the element maps (chunk by chunk), when the tangent at the trial
+// state will be needed. On an inverted element, returns it and leaves f_int and K undefined.
+int forces_and_tangent(const ReducedModel& m, ReducedState& st, const VecX& q, TangentKind kind);
 
 // det F of sampled element e at q (for the error naming it).
 double element_det(const ReducedModel& m, const VecX& q, int e);

@@ -1,0 +1,96 @@
+"""The reduced model's fast element passes against independent references.
+
+The passes (cpp/fem/reduced_passes.cpp) compute four elements' polar rotations at a time, fuse
+the tangent with the force pass and reuse the last equilibrium's factor; these tests check the
+results, not the speed (speed is measured by ``softservo bench --reduced``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from softservo import _fem
+from softservo.reduction import load_reduced
+from softservo.reduction.kinematics import corotational_forces
+
+
+@pytest.fixture(scope="module")
+def reduced(diamond_scene, diamond_basis_file):
+    return load_reduced(diamond_scene, diamond_basis_file)
+
+
+def reference_forces(basis, q: np.ndarray, elements: slice = slice(None)) -> np.ndarray:
+    """Σ_e w_e V_e A_eᵀ vec P at q with NumPy's SVD polar decomposition."""
+    maps = np.asarray(basis.element_maps)[elements]
+    weights = np.asarray(basis.element_weights)[elements]
+    return corotational_forces(maps, q, weights, basis.mu, basis.lame_lambda).sum(axis=0)
+
+
+@pytest.mark.parametrize("command_mm", [(0, 0, 0, 0), (12, 0, 12, 0), (18, 2, 0, 15)])
+def test_internal_forces_match_an_svd_polar_reference(reduced, command_mm):
+    robot = reduced.spawn()
+    robot.set_cable_displacement(np.array(command_mm, dtype=float) * 1e-3)
+    q = np.array(robot.state.q)
+    f = np.array(robot.state.internal_forces)
+    ref = reference_forces(robot.basis, q)
+    assert np.linalg.norm(f - ref) <= 1e-9 * np.linalg.norm(ref)
+
+
+@pytest.mark.parametrize("remainder", [1, 2, 3])
+def test_an_element_count_that_is_not_a_multiple_of_four(reduced, remainder):
+    """The last block of four lanes is partly empty: its padding must add nothing."""
+    basis = reduced.basis
+    n_elements = 4 * (reduced.n_sampled_elements // 4 - 1) + remainder
+    keep = slice(0, n_elements)
+    small = _fem.ReducedModel(
+        np.ascontiguousarray(np.asarray(basis.element_maps)[keep]),
+        np.ascontiguousarray(np.asarray(basis.element_weights)[keep]),
+        np.ascontiguousarray(np.asarray(basis.elements, dtype=np.int32)[keep]),
+        mu=basis.mu,
+        lame_lambda=basis.lame_lambda,
+        gravity=np.ascontiguousarray(basis.gravity, dtype=np.float64),
+        cables=[
+            (
+                c["name"],
+                np.asarray(c["pull_point"], dtype=np.float64),
+                np.ascontiguousarray(c["attach_rest"], dtype=np.float64),
+                np.ascontiguousarray(c["attach_maps"], dtype=np.float64),
+                c["rest_length"],
+                c["max_displacement"],
+            )
+            for c in basis.cables
+        ],
+        effector_rest=np.ascontiguousarray(basis.effector_rest, dtype=np.float64),
+        effector_map=np.ascontiguousarray(basis.effector_map, dtype=np.float64),
+    )
+    state = _fem.ReducedState(small)
+    assert small.n_elements % 4 == remainder
+    state.set_cable_force(np.array([0.3, 0.0, 0.0, 0.0]))
+    q = np.array(state.q)
+    assert np.linalg.norm(q) > 0
+    f = np.array(state.internal_forces)
+    ref = reference_forces(basis, q, keep)
+    assert np.linalg.norm(f - ref) <= 1e-9 * np.linalg.norm(ref)
+
+
+def test_the_reused_factor_follows_the_tensions(reduced):
+    """A force command after displacement solves: J and the effector as from a fresh robot.
+
+    The first Newton iteration and Waa/Wea/J reuse the last factor only while the tensions it
+    was built with hold; a stale factor would leave J wrong.
+    """
+    moved = reduced.spawn()
+    for cmd_mm in ((2, 1, 0, 0), (4, 2, 0, 0), (6, 3, 0, 0)):
+        moved.set_cable_displacement(np.array(cmd_mm, dtype=float) * 1e-3)
+    fresh = reduced.spawn()
+    tension = np.array([0.8, 0.3, 0.0, 0.1])
+    for robot in (moved, fresh):
+        robot.state.tangent_reuse = 0.0  # Waa, Wea, J from the converged state's own tangent
+        robot.set_cable_force(tension)
+    assert np.allclose(moved.effector_position(), fresh.effector_position(), atol=1e-9)
+    j, jf = moved.jacobian(), fresh.jacobian()
+    assert np.linalg.norm(j - jf) <= 1e-6 * np.linalg.norm(jf)
+    waa, wea = moved.compliance()
+    waf, wef = fresh.compliance()
+    assert np.allclose(waa, waf, rtol=1e-6, atol=0) and np.allclose(wea, wef, rtol=1e-6, atol=1e-12)
