@@ -1,7 +1,8 @@
 """The simulated robot: a higher-fidelity FEM plant with servo and sensor imperfections.
 
-The plant is not the controller's model: by default a finer mesh, a Neo-Hookean law, a 20%
-stiffer material, another Poisson ratio and cable attachment points 1 mm off, driven through
+The plant is not the controller's model: by default a Neo-Hookean law, a 20% stiffer
+material, another Poisson ratio and cable attachment points 1 mm along their cables (the
+built-in Diamond's table adds a finer mesh), settled by Newton's method, driven through
 quantised, lagging, rate-limited servos with backlash, and seen through a noisy, possibly
 delayed, slower and lossy sensor (or the virtual camera chain). It sits behind
 `softservo.interface.RobotInterface`; its ground truth is read only through
@@ -13,7 +14,7 @@ The public names, by file:
   `no_mismatch_overrides`.
 - `config`, `config_read`: `PlantConfig`, `ActuatorConfig`, `LoadConfig`, `SensorConfig`,
   `BurstConfig`, `CameraConfig`; `read_config` (the ``[plant]``/``[sensor]`` tables).
-- `fem_plant`: `FemPlant`, `plant_scene`; `loads`: `LoadSchedule`, `embed_point`.
+- `fem_plant`: `FemPlant`, `plant_scene`, `settle`, `PlantSettleError`; `loads`: `LoadSchedule`, `embed_point`.
 - `actuators`: `Actuators`; `sensors`: `Sensor`, `IdealObserver`, `Frame`.
 - `mismatch`: γ along a trajectory and the open-loop error (`mismatch_report`).
 """
@@ -28,7 +29,7 @@ from softservo.plant.config import (
     SensorConfig,
 )
 from softservo.plant.config_read import read_config, step_ranges
-from softservo.plant.fem_plant import FemPlant, plant_scene
+from softservo.plant.fem_plant import FemPlant, PlantSettleError, plant_scene, settle
 from softservo.plant.loads import Embedding, LoadSchedule, embed_point
 from softservo.plant.sensors import Frame, IdealObserver, Observer, Sensor, spawn_streams
 from softservo.plant.simulated import (
@@ -54,6 +55,7 @@ __all__ = [
     "LoadSchedule",
     "Observer",
     "PlantConfig",
+    "PlantSettleError",
     "Sensor",
     "SensorConfig",
     "SimulatedRobot",
@@ -65,6 +67,7 @@ __all__ = [
     "plant_scene",
     "play",
     "read_config",
+    "settle",
     "spawn_streams",
     "step_ranges",
 ]

@@ -17,10 +17,18 @@ import numpy as np
 LAWS = ("corotational", "neohookean")
 SENSOR_KINDS = ("ideal", "camera")
 
+#: The plant's law when a scene does not set ``[plant] law``.
+DEFAULT_LAW = "neohookean"
 #: Plant modulus relative to the model's when a scene does not set ``[plant] young_modulus``.
 DEFAULT_MODULUS_RATIO = 1.2
 #: Plant Poisson ratio above the model's when a scene does not set ``[plant] poisson_ratio``.
 DEFAULT_POISSON_SHIFT = 0.02
+#: How far (m) every cable attachment point moves towards its cable's pull point when a scene
+#: does not set ``[plant] attach_offset`` (along the cable's first segment: docs/plant.md).
+DEFAULT_ATTACH_SHIFT = 1e-3
+#: The plant's solver settings over the model scene's ``[solver]`` when ``[plant]`` sets none:
+#: a looser tolerance; the factor policy and every other setting are the model scene's.
+DEFAULT_PLANT_SOLVER = {"rtol": 1e-5}
 
 
 @dataclass(frozen=True)
@@ -113,12 +121,14 @@ class PlantConfig:
         "neohookean" or "corotational".
     young_modulus, poisson_ratio : float
         Material of the plant (Pa; ν).
-    attach_offset : numpy.ndarray
-        Added to every cable attachment point (m), shape (3,).
+    attach_offset : numpy.ndarray or None
+        Added to every cable attachment point (m), shape (3,). None: every attachment point of
+        a cable moves `DEFAULT_ATTACH_SHIFT` towards the cable's pull point, along its first
+        segment (the cable slides along its own path; its lever arms stay the model's).
     solver : dict
         The plant's solver settings over the model scene's (names and values of
-        `softservo.solver_settings.SETTINGS`; by default ``rtol`` 1e-5 and the ``reuse``
-        factor policy).
+        `softservo.solver_settings.SETTINGS`; by default `DEFAULT_PLANT_SOLVER`: ``rtol``
+        1e-5, the model scene's factor policy and other settings).
     actuator : ActuatorConfig
         The servos.
     loads : tuple of LoadConfig
@@ -129,10 +139,8 @@ class PlantConfig:
     law: str
     young_modulus: float
     poisson_ratio: float
-    attach_offset: np.ndarray = field(default_factory=lambda: np.array([1e-3, 0.0, 0.0]))
-    solver: Mapping[str, Any] = field(
-        default_factory=lambda: {"rtol": 1e-5, "factor_policy": "reuse"}
-    )
+    attach_offset: np.ndarray | None = None
+    solver: Mapping[str, Any] = field(default_factory=lambda: dict(DEFAULT_PLANT_SOLVER))
     actuator: ActuatorConfig = field(default_factory=ActuatorConfig)
     loads: tuple[LoadConfig, ...] = ()
 

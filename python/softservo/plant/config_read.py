@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from softservo.plant.config import (
+    DEFAULT_LAW,
     DEFAULT_MODULUS_RATIO,
     DEFAULT_POISSON_SHIFT,
     LAWS,
@@ -116,7 +117,7 @@ def _read_plant(scene: Scene, layers: Layers) -> PlantConfig:
     scale = scene.unit_scale
     cfg = PlantConfig(
         mesh=None,
-        law="neohookean",
+        law=DEFAULT_LAW,
         young_modulus=DEFAULT_MODULUS_RATIO * scene.young_modulus,
         poisson_ratio=min(scene.poisson_ratio + DEFAULT_POISSON_SHIFT, 0.49),
     )
