@@ -1,8 +1,23 @@
-"""Simulated-robot benchmark: plant step rate on the fine mesh, sensor cost per step.
+"""Simulated-robot benchmark: plant step rates per scene and on the fine mesh, sensor cost.
 
 Run:  .venv/bin/python benchmarks/bench_plant.py [--quick] [--steps N] [--repeats R] [--json]
+          [--only scenes|diamond]
 
-Measures, on the built-in Diamond:
+Measures:
+
+* per scene (Trunk, Finger, Diamond): the simulated robot of the scene *without* its
+  ``[plant]`` table (the documented defaults, docs/plant.md) stepping through the commands a
+  closed-loop run on the scene's default path sent (controller 2 with the robot-increment
+  feed-forward, recorded once per scene on the scene's own simulated robot and replayed to
+  every row), beside baselines measured in the same run: the same plant with plain Newton
+  (a fresh factor every iteration, no predictor), with the other factor policies, and the
+  plant of the scene's own table where it has one (the Diamond's fine mesh) or had one (the
+  Trunk's former table: corotational, attachments moved along the trunk, Newton). CPU time
+  per send (`time.process_time`), medians and means; the settle (building the robot) in
+  CPU seconds; every row's effector against a tightly converged reference (Newton, rtol
+  1e-9) on the same plant.
+
+and, on the built-in Diamond:
 
 * plant step rate: `SimulatedRobot.send` (servos + one quasi-static FEM solve + the sensor)
   along two command streams: *open loop*, the commands that make the model follow a circle
@@ -32,14 +47,18 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import json  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
+from dataclasses import replace  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
 import softservo  # noqa: E402
-from softservo.control import Circle, ServoLoop, make_controller  # noqa: E402
+from softservo.control import Circle, ControllerConfig, ServoLoop, make_controller  # noqa: E402
+from softservo.experiments import ExperimentSpec, RunLog, run_experiment  # noqa: E402
 from softservo.experiments.mismatch import open_loop_commands  # noqa: E402
 from softservo.plant import Sensor, make_simulated_robot  # noqa: E402
 
@@ -60,6 +79,105 @@ PLANT_ROWS = {
     "baseline: coarse mesh (default settings)": {"mesh": "diamond.vtu"},
 }
 REFERENCE = {"factor_policy": "every_iteration", "predictor_order": 0, "rtol": 1e-9}
+
+
+#: Scene rows: name -> (scene variant, [plant] overrides). "defaults": the scene without its
+#: [plant] table; "table": with it. The first row of a scene is its defaults' plant.
+NEWTON = {"factor_policy": "every_iteration", "predictor_order": 0}
+SCENE_ROWS = {
+    "defaults (model's policy)": ("defaults", {}),
+    "defaults, reuse + predictor": ("defaults", {"factor_policy": "reuse"}),
+    "defaults, every_step + predictor": ("defaults", {"factor_policy": "every_step"}),
+    "baseline: defaults, Newton (no predictor)": ("defaults", NEWTON),
+}
+EXTRA_ROWS = {
+    "trunk": {
+        "baseline: former [plant] table (corotational, offset along z, Newton)": (
+            "defaults",
+            {"law": "corotational", "attach_offset": [0.0, 0.0, 1.0]},
+        ),
+    },
+    "diamond": {"the scene's [plant] table (fine mesh, reuse)": ("table", {})},
+}
+SCENE_REFERENCE = {**NEWTON, "rtol": 1e-9}
+
+
+def scene_variants(name):
+    """The built-in scene with its [plant] table ("table") and without it ("defaults")."""
+    scene = softservo.find_scene(name)
+    return {"table": scene, "defaults": replace(scene, plant={})}
+
+
+def run_commands(scene, steps):
+    """The robot commands of a closed-loop run on the scene's default path and plant."""
+    spec = ExperimentSpec(
+        controller="closed-loop",
+        steps=steps,
+        config=ControllerConfig(model_feedforward="robot-increment"),
+    )
+    with tempfile.TemporaryDirectory() as out:
+        result = run_experiment(spec, scene, Path(out) / "run", progress=False, plots=False)
+        if result.error:
+            raise RuntimeError(f"{scene.name}: the recording run failed: {result.error}")
+        return np.array(RunLog.read(Path(out) / "run")["delta_a"])
+
+
+def replay(scene, plant_overrides, commands):
+    """Settle CPU time, per-send CPU times, FEM counts and the effector path of one plant."""
+    overrides = {"plant": plant_overrides, "sensor": {"noise": 0.0}}
+    c0 = time.process_time()
+    robot = make_simulated_robot(scene, overrides=overrides)
+    settle = time.process_time() - c0
+    times, iterations, factorizations, path = [], [], [], []
+    for cmd in commands:
+        t0 = time.process_time()
+        robot.send(cmd)
+        times.append(time.process_time() - t0)
+        stats = robot.plant.robot.stats
+        iterations.append(stats.iterations)
+        factorizations.append(stats.factorizations)
+        path.append(robot.truth().effector)
+    return {
+        "settle_s": settle,
+        "settle_load_steps": robot.plant.robot.settle_steps,
+        "law": robot.plant.scene.law,
+        "policy": robot.plant.robot.workspace.settings.factor_policy,
+        "median_ms": 1e3 * float(np.median(times)),
+        "mean_ms": 1e3 * float(np.mean(times)),
+        "steps_per_s": 1.0 / float(np.median(times)),
+        "iterations": float(np.mean(iterations)),
+        "factorizations": float(np.mean(factorizations)),
+        "path": np.array(path),
+    }
+
+
+def bench_scenes(names, steps):
+    """Per scene: rows by plant, the defaults' first; Newton baselines in the same run."""
+    out = {}
+    for name in names:
+        variants = scene_variants(name)
+        console.print(f"[dim]{name}: recording {steps} closed-loop commands[/dim]")
+        commands = run_commands(variants["table"], steps)
+        references = {}
+        rows = {}
+        for row, (variant, overrides) in {**SCENE_ROWS, **EXTRA_ROWS.get(name, {})}.items():
+            console.print(f"[dim]{name}: {row}[/dim]")
+            r = replay(variants[variant], overrides, commands)
+            key = (variant, json.dumps({k: v for k, v in overrides.items() if k in PLANT_KEYS}))
+            if key not in references:
+                ref = {**{k: v for k, v in overrides.items() if k in PLANT_KEYS}, **SCENE_REFERENCE}
+                references[key] = replay(variants[variant], ref, commands)["path"]
+            r["max_deviation_um"] = 1e6 * float(np.abs(r.pop("path") - references[key]).max())
+            rows[row] = r
+        first = rows[next(iter(SCENE_ROWS))]
+        for r in rows.values():
+            r["time_ratio_to_defaults"] = r["median_ms"] / first["median_ms"]
+        out[name] = {"load_average": os.getloadavg(), "rows": rows}
+    return out
+
+
+#: [plant] keys that make another plant (the reference keeps them; solver keys it sets).
+PLANT_KEYS = ("law", "attach_offset", "mesh", "young_modulus", "poisson_ratio")
 
 
 def model_and_circle(scene):
@@ -180,6 +298,26 @@ def bench_sensors(scene, commands, frames):
     return out
 
 
+def print_scenes(scenes, steps):
+    t = Table(title=f"Simulated robot per scene (send: servos + FEM + sensor), {steps} steps, CPU")
+    for col in ("scene", "plant", "law / policy", "settle s", "median ms", "mean ms", "Hz",
+                "ratio", "Newton its", "factors", "max dev (µm)"):  # fmt: skip
+        t.add_column(col, justify="left" if col in ("scene", "plant", "law / policy") else "right")
+    for name, scene in scenes.items():
+        for row, r in scene["rows"].items():
+            t.add_row(
+                name, row, f"{r['law']} / {r['policy']}",
+                f"{r['settle_s']:.2f} ({r['settle_load_steps']})", f"{r['median_ms']:.1f}",
+                f"{r['mean_ms']:.1f}", f"{r['steps_per_s']:.1f}",
+                f"{r['time_ratio_to_defaults']:.2f}", f"{r['iterations']:.2f}",
+                f"{r['factorizations']:.2f}", f"{r['max_deviation_um']:.2g}",
+            )  # fmt: skip
+        load = ", ".join(f"{v:.1f}" for v in scene["load_average"])
+        t.add_row(name, f"[dim]load average after: {load}[/dim]")
+        t.add_section()
+    console.print(t)
+
+
 def print_tables(plant, sensors, steps, repeats):
     t = Table(title=f"Plant step (send: servos + FEM solve + sensor), {steps} steps x {repeats}")
     for col in ("commands", "plant", "tets", "median ms", "mean ms", "steps/s", "ratio",
@@ -219,18 +357,33 @@ def main():
     parser.add_argument("--steps", type=int, default=None, help="plant steps (default 120)")
     parser.add_argument("--repeats", type=int, default=None, help="passes (default 2)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument(
+        "--only", choices=("scenes", "diamond"), default=None,
+        help="only the per-scene rows, or only the Diamond's fine-mesh and sensor rows",
+    )  # fmt: skip
+    parser.add_argument(
+        "--scenes", default="trunk,finger,diamond", help="scenes of the per-scene rows"
+    )
     args = parser.parse_args()
     steps = args.steps or (40 if args.quick else 120)
     repeats = args.repeats or (1 if args.quick else 2)
     if steps < 2 or repeats < 1:
         parser.error("--steps must be >= 2 and --repeats >= 1")
-    scene = softservo.find_scene("diamond")
-    plant, commands = bench_plant(scene, steps, repeats)
-    sensors = bench_sensors(scene, commands, frames=max(steps, 100))
+    result = {"steps": steps, "repeats": repeats, "load_average_start": os.getloadavg()}
+    if args.only != "diamond":
+        result["scenes"] = bench_scenes(args.scenes.split(","), steps)
+    if args.only != "scenes":
+        scene = softservo.find_scene("diamond")
+        result["plant"], commands = bench_plant(scene, steps, repeats)
+        result["sensor"] = bench_sensors(scene, commands, frames=max(steps, 100))
     if args.json:
-        print(json.dumps({"steps": steps, "repeats": repeats, "plant": plant, "sensor": sensors}))
-    else:
-        print_tables(plant, sensors, steps, repeats)
+        print(json.dumps(result))
+        return
+    console.print(f"load average at the start: {result['load_average_start']}")
+    if "scenes" in result:
+        print_scenes(result["scenes"], steps)
+    if "plant" in result:
+        print_tables(result["plant"], result["sensor"], steps, repeats)
 
 
 if __name__ == "__main__":

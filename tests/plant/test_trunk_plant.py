@@ -80,7 +80,9 @@ def test_a_scene_without_plant_settles_and_steps(trunk_without_plant):
     assert np.all(np.isfinite(tips)) and robot.truth().step == 3
     assert np.linalg.norm(tips[2] - tips[0]) > 1e-4  # the pulls moved the tip
     robot.reset()  # after steps a reset settles again, to the same rest
-    assert fem.settles == 2 and np.allclose(robot.truth().effector, model.effector_position() + offset)
+    assert fem.settles == 2 and np.allclose(
+        robot.truth().effector, model.effector_position() + offset
+    )
 
 
 def test_the_settle_restores_the_step_policy():

@@ -14,7 +14,8 @@ The public names, by file:
   `no_mismatch_overrides`.
 - `config`, `config_read`: `PlantConfig`, `ActuatorConfig`, `LoadConfig`, `SensorConfig`,
   `BurstConfig`, `CameraConfig`; `read_config` (the ``[plant]``/``[sensor]`` tables).
-- `fem_plant`: `FemPlant`, `plant_scene`, `settle`, `PlantSettleError`; `loads`: `LoadSchedule`, `embed_point`.
+- `fem_plant`: `FemPlant`, `plant_scene`, `settle`, `PlantSettleError`; `loads`:
+  `LoadSchedule`, `embed_point`.
 - `actuators`: `Actuators`; `sensors`: `Sensor`, `IdealObserver`, `Frame`.
 - `mismatch`: γ along a trajectory and the open-loop error (`mismatch_report`).
 """

@@ -59,8 +59,11 @@ def plant_scene(model_scene: Scene, config: PlantConfig) -> Scene:
 
 
 def _moved_cable(cable: CableSpec, offset: np.ndarray | None) -> CableSpec:
-    """The cable with its attachment points moved by ``offset`` (m) or, if None, towards
-    its pull point by `DEFAULT_ATTACH_SHIFT` along its first segment of non-zero length."""
+    """The cable with its attachment points moved.
+
+    By ``offset`` (m) or, if None, towards its pull point by `DEFAULT_ATTACH_SHIFT` along its
+    first segment of non-zero length.
+    """
     attach = np.asarray(cable.attach, dtype=np.float64)
     if offset is not None:
         return replace(cable, attach=attach + np.asarray(offset)[None, :])
