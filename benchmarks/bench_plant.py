@@ -85,19 +85,19 @@ REFERENCE = {"factor_policy": "every_iteration", "predictor_order": 0, "rtol": 1
 #: [plant] table; "table": with it. The first row of a scene is its defaults' plant.
 NEWTON = {"factor_policy": "every_iteration", "predictor_order": 0}
 SCENE_ROWS = {
-    "defaults (model's policy)": ("defaults", {}),
-    "defaults, reuse + predictor": ("defaults", {"factor_policy": "reuse"}),
-    "defaults, every_step + predictor": ("defaults", {"factor_policy": "every_step"}),
-    "baseline: defaults, Newton (no predictor)": ("defaults", NEWTON),
+    "defaults (the model's policy)": ("defaults", {}),
+    "defaults, reuse": ("defaults", {"factor_policy": "reuse"}),
+    "defaults, every_step": ("defaults", {"factor_policy": "every_step"}),
+    "baseline: defaults, Newton, no predictor": ("defaults", NEWTON),
 }
 EXTRA_ROWS = {
     "trunk": {
-        "baseline: former [plant] table (corotational, offset along z, Newton)": (
+        "baseline: former plant table": (
             "defaults",
             {"law": "corotational", "attach_offset": [0.0, 0.0, 1.0]},
         ),
     },
-    "diamond": {"the scene's [plant] table (fine mesh, reuse)": ("table", {})},
+    "diamond": {"the scene's plant table (fine mesh)": ("table", {})},
 }
 SCENE_REFERENCE = {**NEWTON, "rtol": 1e-9}
 
@@ -299,7 +299,10 @@ def bench_sensors(scene, commands, frames):
 
 
 def print_scenes(scenes, steps):
-    t = Table(title=f"Simulated robot per scene (send: servos + FEM + sensor), {steps} steps, CPU")
+    wide = Console(width=170)
+    t = Table(
+        title=f"Simulated robot per scene (send: servos + FEM + sensor), {steps} steps, CPU time"
+    )
     for col in ("scene", "plant", "law / policy", "settle s", "median ms", "mean ms", "Hz",
                 "ratio", "Newton its", "factors", "max dev (µm)"):  # fmt: skip
         t.add_column(col, justify="left" if col in ("scene", "plant", "law / policy") else "right")
@@ -315,7 +318,12 @@ def print_scenes(scenes, steps):
         load = ", ".join(f"{v:.1f}" for v in scene["load_average"])
         t.add_row(name, f"[dim]load average after: {load}[/dim]")
         t.add_section()
-    console.print(t)
+    wide.print(t)
+    wide.print(
+        "settle: CPU s to build the robot (load steps: 1 = at once); the Trunk's former table: "
+        "corotational, attachments 1 mm along +z, Newton; max dev: effector against Newton "
+        "at rtol 1e-9 on the same plant"
+    )
 
 
 def print_tables(plant, sensors, steps, repeats):

@@ -39,3 +39,14 @@ def test_camera_sensor_run_on_the_default_plant(capsys, tmp_path):
     summary = json.loads(capsys.readouterr().out)
     assert summary["sensor"] == "camera"
     assert 0.0 < summary["mean_error_mm"] < 1.0
+
+
+def test_run_on_a_scene_without_plant_table(capsys, tmp_path):
+    # the Finger has no [plant] table: its simulated robot is built from the documented
+    # defaults (docs/plant.md), settles at once and steps
+    argv = ["run", "finger", "--steps", "30", "--settle", "10", "--out", str(tmp_path / "f")]
+    assert main([*argv, "--json", "--quiet", "--no-plots"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["steps"] == 30
+    assert np.isfinite(summary["mean_error_mm"]) and summary["mean_error_mm"] < 5.0
+    assert summary["plant_step_hz_cpu"] > 0 and 0.5 < summary["plant_newton_per_step"] < 5

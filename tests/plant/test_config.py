@@ -213,3 +213,37 @@ def test_factory_rejects_bad_arguments(diamond):
         make_simulated_robot(diamond, loss=[(120, 100)])
     with pytest.raises(ValueError, match="dt must be a period > 0"):
         make_simulated_robot(diamond, dt=0.0, overrides={"plant": {"mesh": "diamond.vtu"}})
+
+
+def _doc_row(key: str) -> str:
+    """The row of key ``key`` in docs/plant.md's ``[plant]`` keys table."""
+    section = DOCS.read_text().split("### `[plant]`", 1)[1].split("###", 1)[0]
+    return next(line for line in section.splitlines() if line.startswith(f"| `{key}` |"))
+
+
+def test_documented_plant_defaults_are_the_codes():
+    from softservo.plant import config
+
+    assert f'`"{config.DEFAULT_LAW}"`' in _doc_row("law")
+    assert f"{config.DEFAULT_MODULUS_RATIO:g} × the model's" in _doc_row("young_modulus")
+    assert f"the model's + {config.DEFAULT_POISSON_SHIFT:g}" in _doc_row("poisson_ratio")
+    shift = f"{1e3 * config.DEFAULT_ATTACH_SHIFT:.1f} mm towards its pull point"
+    assert shift in _doc_row("attach_offset")
+    assert set(config.DEFAULT_PLANT_SOLVER) == {"rtol"}  # the policy is the model scene's
+    rtol = f"{config.DEFAULT_PLANT_SOLVER['rtol']:.0e}".replace("e-0", "e-")
+    assert _doc_row("rtol").startswith(f"| `rtol` | {rtol} |")
+    assert "the model scene's" in _doc_row("factor_policy")
+
+
+def test_default_offset_moves_each_attachment_towards_its_pull_point():
+    from softservo.plant import plant_scene
+
+    finger = softservo.find_scene("finger")  # no [plant] table; its cable leaves the root along -x
+    plant, _ = read_config(finger)
+    assert plant.attach_offset is None
+    moved = plant_scene(finger, plant).cables[0].attach - finger.cables[0].attach
+    assert np.allclose(moved, [1e-3, 0.0, 0.0], atol=1e-15)
+    # an explicit offset is added as it is
+    plant, _ = read_config(finger, {"plant": {"attach_offset": [0.0, 2.0, 0.0]}})
+    moved = plant_scene(finger, plant).cables[0].attach - finger.cables[0].attach
+    assert np.allclose(moved, [0.0, 2e-3, 0.0], atol=1e-15)
