@@ -8,6 +8,7 @@
 #include "fem/cable_commands.hpp"
 #include "fem/cables.hpp"
 #include "fem/compliance.hpp"
+#include "fem/damped_dynamics.hpp"
 #include "fem/elements.hpp"
 #include "fem/errors.hpp"
 #include "fem/globalized.hpp"
@@ -206,21 +207,32 @@ void solve_substepped(const Model& m, Workspace& ws, const Points& x0, const Vec
 
 // After a failed direct attempt. `always`: sub-steps of the globalised Newton. Otherwise
 // sub-steps of plain Newton (its linearly converging PSD stand-in is measured to reach more
-// Trunk commands than the globalised Newton's legs), and, if they fail, the globalised Newton
-// at the target as a last resort (globalization on_failure).
+// Trunk commands than the globalised Newton's legs). If they fail, and globalization is not
+// off, the last resort: the body's damped motion from the last equilibrium to rest at the
+// target (damped_dynamics.hpp).
 void solve_harder(const Model& m, Workspace& ws, bool always) {
-  const bool last_resort = ws.settings.globalization == Globalization::OnFailure;
+  const bool last_resort = ws.settings.globalization != Globalization::Off;
   if (always || ws.settings.max_bisections > 0) {
     try {
       solve_substepped(m, ws, ws.x_start, ws.lambda_start, always);
       return;
     } catch (const Error& e) {
       restore(ws, ws.x_start, ws.lambda_start);
-      if (always || !last_resort || !retryable(e)) throw;
+      if (!last_resort || !retryable(e)) throw;
     }
   }
   const int substeps = ws.stats.bisections;
-  globalized_iterations(m, ws);
+  const VecX target_delta = ws.delta_cmd, target_lambda = ws.lambda_cmd;
+  const double target_load = ws.load_scale;
+  try {
+    damped_dynamics(m, ws);
+  } catch (const Error&) {
+    restore(ws, ws.x_start, ws.lambda_start);
+    ws.delta_cmd = target_delta;
+    ws.lambda_cmd = target_lambda;
+    ws.load_scale = target_load;
+    throw;
+  }
   ws.stats.bisections = substeps;
 }
 

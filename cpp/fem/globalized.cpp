@@ -9,6 +9,7 @@
 #include "fem/errors.hpp"
 #include "fem/newton.hpp"
 #include "fem/newton_step.hpp"
+#include "fem/shifted_step.hpp"
 
 namespace fem {
 namespace {
@@ -24,97 +25,6 @@ constexpr double kShiftMax = 1e6;
 // Stagnation as in plain Newton: the best merit has not halved in this many iterations.
 constexpr int kStallWindow = 12;
 constexpr double kStallRatio = 0.5;
-
-void ensure_analysis(const Model& m, Workspace& ws) {
-  if (!ws.indefinite.analyzed()) ws.indefinite.analyze(m);
-  if (ws.shift_diag.size() == m.n_free) return;
-  // D: the lumped masses (the shift is implicit Euler's M / h^2), scaled so that its mean
-  // equals the mean diagonal of the rest stiffness.
-  const std::vector<Eigen::Quaterniond> identity(m.n_elements, Eigen::Quaterniond::Identity());
-  VecX K0(m.K_nnz());
-  assemble_elements(m, m.rest, identity, TangentKind::FixedRotation, K0);
-  VecX mass = VecX::Zero(m.n_free);
-  for (int i = 0; i < m.n_nodes; ++i) {
-    for (int v = 0; v < 3; ++v) {
-      const int d = m.dof[3 * i + v];
-      if (d >= 0) mass[d] = m.nodal_mass[i];
-    }
-  }
-  const double mass_sum = mass.sum();
-  ws.shift_diag =
-      mass_sum > 0
-          ? VecX(mass * (ws.indefinite.diagonal_sum(K0) / mass_sum))
-          : VecX(VecX::Ones(m.n_free) * (ws.indefinite.diagonal_sum(K0) / std::max(1, m.n_free)));
-}
-
-// Negative eigenvalues of the taut displacement cables' block of W.
-int negative_taut(const Model& m, const Workspace& ws, const SmallMat& W, const SmallVec& dl) {
-  int idx[kMaxCables];
-  int k = 0;
-  for (int c = 0; c < m.n_actuators(); ++c) {
-    if (ws.mode[c] == CableMode::Displacement && ws.lambda[c] + dl[c] > 0) idx[k++] = c;
-  }
-  if (k == 0) return 0;
-  SmallMat Wt(k, k);
-  for (int i = 0; i < k; ++i) {
-    for (int j = 0; j < k; ++j) Wt(i, j) = W(idx[i], idx[j]);
-  }
-  const Eigen::SelfAdjointEigenSolver<SmallMat> eig(Wt, Eigen::EigenvaluesOnly);
-  return static_cast<int>((eig.eigenvalues().array() < 0).count());
-}
-
-// The Newton step on the tangent shifted by sigma: ws.dx and dlambda. Returns false if the
-// shifted tangent is singular or the step's saddle-point system has the wrong inertia (the
-// tangent is not positive definite on the directions the taut cables leave free), in which
-// case the shift must grow.
-bool shifted_step(const Model& m, Workspace& ws, const Measure& now, double sigma,
-                  SmallVec& dlambda, int& negative) {
-  auto t0 = StepClock::now();
-  const bool ok = ws.indefinite.factorize(ws.K_values, ws.shift_diag, sigma);
-  ws.stats.t_factor += seconds_since(t0);
-  ws.stats.factorizations += 1;
-  if (!ok) return false;
-  t0 = StepClock::now();
-  MatX Z;
-  ws.indefinite.solve(ws.HaT, Z);
-  if (now.residual <= 0.1 * ws.settings.rtol) {
-    ws.y0.setZero();
-  } else {
-    ws.rhs = -ws.residual;
-    ws.indefinite.solve(ws.rhs, ws.y0);
-  }
-  const SmallMat W = ws.HaT.transpose() * Z;
-  const SmallVec q = ws.HaT.transpose() * ws.y0;
-  bool solved = true;
-  try {
-    cable_update(m, ws, W, q, false, dlambda);
-  } catch (const InfeasibleCommandError&) {
-    solved = false;  // no complementary tensions for this tangent: shift it
-  }
-  ws.stats.t_solve += seconds_since(t0);
-  if (!solved) return false;
-  negative = ws.indefinite.negative_pivots();
-  // Inertia of [K Ha_t^T; Ha_t 0] is (n, k) iff K and Ha_t K^-1 Ha_t^T have equally many
-  // negative eigenvalues (Haynsworth): then the step minimises a convex model.
-  if (negative > 0 && negative_taut(m, ws, W, dlambda) != negative) return false;
-  ws.dx = ws.y0;
-  ws.dx.noalias() += Z * dlambda;
-  return ws.dx.allFinite();
-}
-
-// Whether the equilibrium at ws.x (evaluated) is stable: the exact tangent is positive
-// definite on the directions its taut displacement cables leave free.
-bool stable_here(const Model& m, Workspace& ws, int& negative) {
-  assemble_tangent(m, ws, TangentKind::Consistent);
-  ws.stats.factorizations += 1;
-  if (!ws.indefinite.factorize(ws.K_values, ws.shift_diag, 0.0)) return false;
-  negative = ws.indefinite.negative_pivots();
-  if (negative == 0) return true;
-  MatX Z;
-  ws.indefinite.solve(ws.HaT, Z);
-  const SmallMat W = ws.HaT.transpose() * Z;
-  return negative_taut(m, ws, W, SmallVec::Zero(m.n_actuators())) == negative;
-}
 
 // The energy whose stationary points are the equilibria, with an exact l1 penalty on the
 // displacement cables' constraint delta >= delta_cmd (weight rho > every tension of the
@@ -157,11 +67,103 @@ double penalty_slope(const Model& m, const Workspace& ws, double rho) {
 
 [[noreturn]] void fail(const std::string& why, int it) { throw ConvergenceError(why, it); }
 
+// Negative eigenvalues of the taut displacement cables' block of W.
+int negative_taut(const Model& m, const Workspace& ws, const SmallMat& W, const SmallVec& dl) {
+  int idx[kMaxCables];
+  int k = 0;
+  for (int c = 0; c < m.n_actuators(); ++c) {
+    if (ws.mode[c] == CableMode::Displacement && ws.lambda[c] + dl[c] > 0) idx[k++] = c;
+  }
+  if (k == 0) return 0;
+  SmallMat Wt(k, k);
+  for (int i = 0; i < k; ++i) {
+    for (int j = 0; j < k; ++j) Wt(i, j) = W(idx[i], idx[j]);
+  }
+  const Eigen::SelfAdjointEigenSolver<SmallMat> eig(Wt, Eigen::EigenvaluesOnly);
+  return static_cast<int>((eig.eigenvalues().array() < 0).count());
+}
+
 }  // namespace
+
+VecX free_masses(const Model& m) {
+  VecX mass = VecX::Zero(m.n_free);
+  for (int i = 0; i < m.n_nodes; ++i) {
+    for (int v = 0; v < 3; ++v) {
+      const int d = m.dof[3 * i + v];
+      if (d >= 0) mass[d] = m.nodal_mass[i];
+    }
+  }
+  return mass;
+}
+
+void ensure_shift_analysis(const Model& m, Workspace& ws) {
+  if (!ws.indefinite.analyzed()) ws.indefinite.analyze(m);
+  if (ws.shift_diag.size() == m.n_free) return;
+  // D: the lumped masses (the shift is implicit Euler's M / h^2), scaled so that its mean
+  // equals the mean diagonal of the rest stiffness.
+  const std::vector<Eigen::Quaterniond> identity(m.n_elements, Eigen::Quaterniond::Identity());
+  VecX K0(m.K_nnz());
+  assemble_elements(m, m.rest, identity, TangentKind::FixedRotation, K0);
+  const VecX mass = free_masses(m);
+  const double mass_sum = mass.sum();
+  ws.shift_diag =
+      mass_sum > 0
+          ? VecX(mass * (ws.indefinite.diagonal_sum(K0) / mass_sum))
+          : VecX(VecX::Ones(m.n_free) * (ws.indefinite.diagonal_sum(K0) / std::max(1, m.n_free)));
+}
+
+bool shifted_step(const Model& m, Workspace& ws, const Measure& now, double sigma,
+                  SmallVec& dlambda, int& negative, bool factorize) {
+  auto t0 = StepClock::now();
+  if (factorize) {
+    const bool ok = ws.indefinite.factorize(ws.K_values, ws.shift_diag, sigma);
+    ws.stats.t_factor += seconds_since(t0);
+    ws.stats.factorizations += 1;
+    if (!ok) return false;
+    t0 = StepClock::now();
+  }
+  MatX Z;
+  ws.indefinite.solve(ws.HaT, Z);
+  if (now.residual <= 0.1 * ws.settings.rtol) {
+    ws.y0.setZero();
+  } else {
+    ws.rhs = -ws.residual;
+    ws.indefinite.solve(ws.rhs, ws.y0);
+  }
+  const SmallMat W = ws.HaT.transpose() * Z;
+  const SmallVec q = ws.HaT.transpose() * ws.y0;
+  bool solved = true;
+  try {
+    cable_update(m, ws, W, q, false, dlambda);
+  } catch (const InfeasibleCommandError&) {
+    solved = false;  // no complementary tensions for this tangent: shift it
+  }
+  ws.stats.t_solve += seconds_since(t0);
+  if (!solved) return false;
+  negative = ws.indefinite.negative_pivots();
+  // Inertia of [K Ha_t^T; Ha_t 0] is (n, k) iff K and Ha_t K^-1 Ha_t^T have equally many
+  // negative eigenvalues (Haynsworth): then the step minimises a convex model.
+  if (negative > 0 && negative_taut(m, ws, W, dlambda) != negative) return false;
+  ws.dx = ws.y0;
+  ws.dx.noalias() += Z * dlambda;
+  return ws.dx.allFinite();
+}
+
+bool stable_here(const Model& m, Workspace& ws, int& negative) {
+  assemble_tangent(m, ws, TangentKind::Consistent);
+  ws.stats.factorizations += 1;
+  if (!ws.indefinite.factorize(ws.K_values, ws.shift_diag, 0.0)) return false;
+  negative = ws.indefinite.negative_pivots();
+  if (negative == 0) return true;
+  MatX Z;
+  ws.indefinite.solve(ws.HaT, Z);
+  const SmallMat W = ws.HaT.transpose() * Z;
+  return negative_taut(m, ws, W, SmallVec::Zero(m.n_actuators())) == negative;
+}
 
 void globalized_iterations(const Model& m, Workspace& ws) {
   const SolverSettings& s = ws.settings;
-  ensure_analysis(m, ws);
+  ensure_shift_analysis(m, ws);
   const int inverted = ws.state_evaluated ? (compute_residual(m, ws), -1) : evaluate_at(m, ws);
   if (inverted >= 0) {
     throw InvertedElementError(inverted, element_det(m, ws.x, inverted), "in the start state");

@@ -24,15 +24,28 @@ void IndefiniteFactor::analyze(const Model& m) {
     if (at == end || *at != c) throw Error(concat("K's pattern lacks diagonal entry ", c));
     diag_[c] = static_cast<int>(at - m.K_rowidx.data());
   }
-  ldlt_.analyzePattern(A_);
-  analyzed_ = ldlt_.info() == Eigen::Success;
-  if (!analyzed_) throw Error("the symbolic analysis of the tangent's LDL^T failed");
+  cholesky_ = std::make_unique<SparseCholesky>();
+  cholesky_->analyze(n, A_.outerIndexPtr(), A_.innerIndexPtr());
+  ldlt_analyzed_ = false;
+  analyzed_ = true;
 }
 
 bool IndefiniteFactor::factorize(const VecX& K_values, const VecX& d, double sigma) {
   std::copy(K_values.data(), K_values.data() + K_values.size(), A_.valuePtr());
   if (sigma != 0.0) {
     for (int i = 0; i < A_.cols(); ++i) A_.valuePtr()[diag_[i]] += sigma * d[i];
+  }
+  use_cholesky_ = cholesky_->factorize(A_.valuePtr());
+  if (use_cholesky_) {
+    negative_ = 0;
+    return true;
+  }
+  if (!ldlt_analyzed_) {
+    ldlt_.analyzePattern(A_);
+    if (ldlt_.info() != Eigen::Success) {
+      throw Error("the symbolic analysis of the tangent's LDL^T failed");
+    }
+    ldlt_analyzed_ = true;
   }
   ldlt_.factorize(A_);
   if (ldlt_.info() != Eigen::Success) return false;
@@ -55,8 +68,25 @@ double IndefiniteFactor::diagonal_sum(const VecX& values) const {
   return sum;
 }
 
-void IndefiniteFactor::solve(ConstRef<MatX> b, MatX& x) const { x = ldlt_.solve(b); }
+void IndefiniteFactor::solve(ConstRef<MatX> b, MatX& x) const {
+  if (!use_cholesky_) {
+    x = ldlt_.solve(b);
+    return;
+  }
+  x.resize(b.rows(), b.cols());
+  VecX column;
+  for (Eigen::Index j = 0; j < b.cols(); ++j) {
+    cholesky_->solve(b.col(j), column);
+    x.col(j) = column;
+  }
+}
 
-void IndefiniteFactor::solve(ConstRef<VecX> b, VecX& x) const { x = ldlt_.solve(b); }
+void IndefiniteFactor::solve(ConstRef<VecX> b, VecX& x) const {
+  if (use_cholesky_) {
+    cholesky_->solve(b, x);
+  } else {
+    x = ldlt_.solve(b);
+  }
+}
 
 }  // namespace fem

@@ -1,12 +1,16 @@
-// LDL^T of a possibly indefinite tangent plus a diagonal shift, K + sigma D, with its inertia
-// (the number of negative pivots): the globalised Newton's factor. CHOLMOD's supernodal
-// factor (sparse_cholesky.hpp) is a Cholesky factor and stops at the first negative pivot.
+// K + sigma D for a possibly indefinite tangent K and a diagonal shift, with its inertia (the
+// number of negative eigenvalues): the globalised Newton's and the damped dynamics' factor.
+// CHOLMOD's supernodal Cholesky (sparse_cholesky.hpp) first, the fast path when the matrix is
+// positive definite (inertia 0); where it stops at a negative pivot, an LDL^T (Eigen's
+// simplicial, AMD), which gives the inertia.
 #pragma once
 
 #include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
+#include <memory>
 
 #include "fem/model.hpp"
+#include "fem/sparse_cholesky.hpp"
 
 namespace fem {
 
@@ -34,7 +38,10 @@ class IndefiniteFactor {
   using Sparse = Eigen::SparseMatrix<double, Eigen::ColMajor, int>;
   Sparse A_;               // K + sigma D, upper triangle
   std::vector<int> diag_;  // value index of each diagonal entry
+  std::unique_ptr<SparseCholesky> cholesky_;
+  bool use_cholesky_ = false;  // the last factorisation is CHOLMOD's (positive definite)
   Eigen::SimplicialLDLT<Sparse, Eigen::Upper, Eigen::AMDOrdering<int>> ldlt_;
+  bool ldlt_analyzed_ = false;
   bool analyzed_ = false;
   int negative_ = 0;
   mutable VecX probe_, check_;

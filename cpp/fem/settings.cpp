@@ -135,7 +135,8 @@ const std::vector<Entry>& entries() {
                "previous equilibrium, so it is at most one equilibrium old"),
       Entry{{"globalization", SettingType::Choice, globalization_names(),
              "when the globalised Newton (exact tangent, inertia-corrected shift, command "
-             "sub-steps) solves: after plain Newton fails, always, or never (docs/fem.md)"},
+             "sub-steps) and, last, the damped dynamics solve: after plain Newton fails, "
+             "always, or never (docs/fem.md)"},
             [](const SolverSettings& s) { return SettingValue(name_of(s.globalization)); },
             [](SolverSettings& s, const SettingValue& v) {
               s.globalization = static_cast<Globalization>(choice_index(

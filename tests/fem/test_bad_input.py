@@ -108,6 +108,7 @@ def test_non_convergence_names_the_iteration():
     ws = _fem.Workspace(_fem.Model(**model_args()))
     ws.max_iterations = 1
     ws.max_bisections = 0
+    ws.globalization = "off"  # the damped dynamics would solve it (test_damped_dynamics.py)
     with pytest.raises(_fem.ConvergenceError, match="after 1 Newton iterations") as info:
         ws.set_cable_displacement(np.array([0.003]))
     assert info.value.iteration == 1

@@ -1,6 +1,7 @@
 """The globalised Newton (docs/fem.md, "Globalised Newton"): its exact tangent is the residual's
 derivative on the built-in Trunk, it solves by itself for both material laws, it stays off the
-Diamond's fast path, and a residual at round-off is accepted instead of iterating on."""
+Diamond's fast path, and a residual at round-off is accepted instead of iterating on. The last
+resort of a failing solve, the damped dynamics, is tested in test_damped_dynamics.py."""
 
 from __future__ import annotations
 
@@ -65,23 +66,6 @@ def test_globalised_newton_solves_alone_for_both_laws(law):
     assert stats.residual <= ws.rtol and stats.constraint <= ws.rtol
     assert np.allclose(ws.effector_position, plain.effector_position, atol=1e-8)
     assert np.allclose(ws.cable_tension, plain.cable_tension, rtol=1e-5)
-
-
-def test_the_globalised_newton_is_the_last_resort_of_a_failing_solve():
-    # One Newton iteration is not enough for plain Newton: the globalised one then runs (and
-    # with the same budget fails too, naming the iteration and the command).
-    ws = _fem.Workspace(_fem.Model(**beam_args()))
-    ws.max_iterations = 1
-    ws.max_bisections = 0
-    with pytest.raises(_fem.ConvergenceError, match=r"globalised.*command: cable 'top' 4 mm"):
-        ws.set_cable_displacement(np.array([0.004]))
-    ws.globalization = "off"
-    with pytest.raises(_fem.ConvergenceError) as info:
-        ws.set_cable_displacement(np.array([0.004]))
-    assert "globalised" not in str(info.value)
-    ws.max_iterations = 40
-    ws.globalization = "on_failure"
-    assert not ws.set_cable_displacement(np.array([0.004])).globalized
 
 
 def test_globalization_setting_is_checked():
