@@ -46,25 +46,7 @@ void corotational_tangent_block(const Model& m, const Points& x, const Eigen::Qu
       for (int j = 0; j < 3; ++j) D[i][j] = Lane::Constant(i == j ? -m.mu : 0.0);
     }
   } else {
-    const Mat3L A = transpose_times(R, F);
-    const Lane s00 = A.a[0][0], s11 = A.a[1][1], s22 = A.a[2][2];
-    const Lane s01 = 0.5 * (A.a[0][1] + A.a[1][0]), s02 = 0.5 * (A.a[0][2] + A.a[2][0]);
-    const Lane s12 = 0.5 * (A.a[1][2] + A.a[2][1]);
-    const Lane tr = s00 + s11 + s22;
-    // M = tr(S) I - S and its inverse by the adjugate.
-    const Lane m00 = tr - s00, m11 = tr - s11, m22 = tr - s22;
-    const Lane m01 = -s01, m02 = -s02, m12 = -s12;
-    const Lane c00 = m11 * m22 - m12 * m12, c01 = m02 * m12 - m01 * m22;
-    const Lane c02 = m01 * m12 - m02 * m11, c11 = m00 * m22 - m02 * m02;
-    const Lane c12 = m01 * m02 - m00 * m12, c22 = m00 * m11 - m01 * m01;
-    const Lane det = m00 * c00 + m01 * c01 + m02 * c02;
-    const Lane c = (m.lambda * (tr - 3.0) - 2.0 * m.mu) / det;
-    D[0][0] = c * c00;
-    D[1][1] = c * c11;
-    D[2][2] = c * c22;
-    D[0][1] = D[1][0] = c * c01;
-    D[0][2] = D[2][0] = c * c02;
-    D[1][2] = D[2][1] = c * c12;
+    consistent_twist(m.lambda, m.mu, F, R, D);
   }
   // D' = R D R^T (symmetric): first RD = R D, then D' = RD R^T.
   Lane RD[3][3], Dp[3][3];

@@ -163,29 +163,6 @@ void rank_update(MatX& K, const MatX& Z, const MatX& W, int cols) {
 
 namespace {
 
-// The consistent twist coefficients D = c (tr(S) I - S)^-1, c = lambda tr(S - I) - 2 mu, with S =
-// sym(R^T F) (corotational_twist's Consistent kind, which computes the same), in lanes.
-void twist_lanes(const ReducedModel& m, const Mat3L& F, const Mat3L& R, Lane D[3][3]) {
-  const Mat3L A = lanes::transpose_times(R, F);
-  const Lane s00 = A.a[0][0], s11 = A.a[1][1], s22 = A.a[2][2];
-  const Lane s01 = 0.5 * (A.a[0][1] + A.a[1][0]), s02 = 0.5 * (A.a[0][2] + A.a[2][0]);
-  const Lane s12 = 0.5 * (A.a[1][2] + A.a[2][1]);
-  const Lane tr = s00 + s11 + s22;
-  const Lane m00 = tr - s00, m11 = tr - s11, m22 = tr - s22;
-  const Lane m01 = -s01, m02 = -s02, m12 = -s12;
-  const Lane c00 = m11 * m22 - m12 * m12, c01 = m02 * m12 - m01 * m22;
-  const Lane c02 = m01 * m12 - m02 * m11, c11 = m00 * m22 - m02 * m02;
-  const Lane c12 = m01 * m02 - m00 * m12, c22 = m00 * m11 - m01 * m01;
-  const Lane det = m00 * c00 + m01 * c01 + m02 * c02;
-  const Lane c = (m.lambda * (tr - 3.0) - 2.0 * m.mu) / det;
-  D[0][0] = c * c00;
-  D[1][1] = c * c11;
-  D[2][2] = c * c22;
-  D[0][1] = D[1][0] = c * c01;
-  D[0][2] = D[2][0] = c * c02;
-  D[1][2] = D[2][1] = c * c12;
-}
-
 // Forces of elements e0..e0+3 (those below n) added to st.fp, with vec F, vec R and the
 // consistent twist D of each in st.element_FR. Returns the first inverted element, or -1.
 int force_block(const ReducedModel& m, ReducedState& st, int e0) {
@@ -234,7 +211,7 @@ int force_block(const ReducedModel& m, ReducedState& st, int e0) {
     }
   }
   Lane D[3][3];
-  twist_lanes(m, F, R, D);
+  lanes::consistent_twist(m.lambda, m.mu, F, R, D);
   // P = 2 mu (F - R) + lambda tr(R^T F - I) R (corotational_stress), weighted.
   Lane tr = Lane::Constant(-3.0);
   for (int i = 0; i < 3; ++i) {

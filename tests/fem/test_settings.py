@@ -132,7 +132,8 @@ def test_solver_mistakes_name_file_line_and_key(write_scene, extra, key, message
 def test_plant_solver_keys_are_the_core_settings(write_scene):
     scene = softservo.read_scene(write_scene("[plant]\nmax_bisections = 3\nrtol = 1e-7\n"))
     plant, _ = read_config(scene)
-    assert plant.solver == {"rtol": 1e-7, "factor_policy": "reuse", "max_bisections": 3}
+    # The factor policy is not a plant default: the plant takes the model's (docs/plant.md).
+    assert plant.solver == {"rtol": 1e-7, "max_bisections": 3}
 
 
 def test_a_scene_without_a_factor_policy_gets_the_default_one(write_scene):

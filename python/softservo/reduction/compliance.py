@@ -64,7 +64,9 @@ def reduced_jacobian(
     """(Waa, J) of the first `r` modes from Vᵀ K V, Ha V and He V."""
     x = np.linalg.solve(kr[:r, :r], ha[:, :r].T)
     waa = ha[:, :r] @ x
-    return waa, (he[:, :r] @ x) @ np.linalg.inv(waa)
+    # Fewer modes than cables leave Waa singular (rank <= r): the pseudo-inverse keeps J finite
+    # (and far off) instead of depending on round-off.
+    return waa, (he[:, :r] @ x) @ np.linalg.pinv(waa)
 
 
 def check_compliance(
