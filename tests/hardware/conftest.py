@@ -91,7 +91,13 @@ def run_argv(scene: Path, robot_file: Path, out: Path, *extra: str) -> list[str]
 
 def assert_safe_end(emulator: Emulator, max_step_ticks: float) -> dict:
     """The bus record ends with every goal back at its zero and torque off, within speed."""
+    # The emulator records a write after the run has sent it; a run may exit before the
+    # emulator has read its last packets (sync writes get no reply), so wait briefly for them.
+    deadline = time.monotonic() + 5.0
     records = emulator.records()
+    while time.monotonic() < deadline and (not records or any(records[-1]["torque"])):
+        time.sleep(0.05)
+        records = emulator.records()
     assert records, "nothing was written on the bus"
     last = records[-1]
     assert last["goal"] == last["start"], last
