@@ -7,12 +7,15 @@ results, not the speed (speed is measured by ``softservo bench --reduced``).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from softservo import _fem
 from softservo.reduction import load_reduced
 from softservo.reduction.kinematics import corotational_forces
+from softservo.reduction.robot import reduced_core
 
 
 @pytest.fixture(scope="module")
@@ -43,26 +46,13 @@ def test_an_element_count_that_is_not_a_multiple_of_four(reduced, remainder):
     basis = reduced.basis
     n_elements = 4 * (reduced.n_sampled_elements // 4 - 1) + remainder
     keep = slice(0, n_elements)
-    small = _fem.ReducedModel(
-        np.ascontiguousarray(np.asarray(basis.element_maps)[keep]),
-        np.ascontiguousarray(np.asarray(basis.element_weights)[keep]),
-        np.ascontiguousarray(np.asarray(basis.elements, dtype=np.int32)[keep]),
-        mu=basis.mu,
-        lame_lambda=basis.lame_lambda,
-        gravity=np.ascontiguousarray(basis.gravity, dtype=np.float64),
-        cables=[
-            (
-                c["name"],
-                np.asarray(c["pull_point"], dtype=np.float64),
-                np.ascontiguousarray(c["attach_rest"], dtype=np.float64),
-                np.ascontiguousarray(c["attach_maps"], dtype=np.float64),
-                c["rest_length"],
-                c["max_displacement"],
-            )
-            for c in basis.cables
-        ],
-        effector_rest=np.ascontiguousarray(basis.effector_rest, dtype=np.float64),
-        effector_map=np.ascontiguousarray(basis.effector_map, dtype=np.float64),
+    small = reduced_core(
+        replace(
+            basis,
+            element_maps=np.asarray(basis.element_maps)[keep],
+            element_weights=np.asarray(basis.element_weights)[keep],
+            elements=np.asarray(basis.elements)[keep],
+        )
     )
     state = _fem.ReducedState(small)
     assert small.n_elements % 4 == remainder
