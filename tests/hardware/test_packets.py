@@ -148,3 +148,17 @@ def test_emulator_parser_drops_a_corrupt_packet():
     reader = p2.PacketReader()
     assert reader.feed(bytes(bad) + good) == [p2.Packet(1, p2.PING, b"")]
     assert reader.crc_errors == 1
+
+
+def test_emulator_parser_finds_the_packets_after_one_cut_short():
+    # A master interrupted mid-packet (a signal) sends the next packets right after the
+    # fragment: the fragment's length spans them, and they must not be lost with it.
+    goals = p2.encode(p2.BROADCAST_ID, p2.SYNC_WRITE, bytes(range(30)))
+    ping = p2.encode(1, p2.PING)
+    reader = p2.PacketReader()
+    found = reader.feed(goals[:12] + goals + ping)
+    assert found == [
+        p2.Packet(p2.BROADCAST_ID, p2.SYNC_WRITE, bytes(range(30))),
+        p2.Packet(1, p2.PING, b""),
+    ]
+    assert reader.crc_errors == 1

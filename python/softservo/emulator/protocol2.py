@@ -125,7 +125,8 @@ class PacketReader:
     """Finds packets in a byte stream; bytes of a broken packet are skipped.
 
     ``feed`` appends received bytes and returns the complete packets found. A packet
-    whose CRC does not match is counted in ``crc_errors`` and dropped, as a servo does.
+    whose CRC does not match is counted in ``crc_errors`` and dropped, as a servo does; the
+    search for the next header resumes just after its own.
     """
 
     def __init__(self) -> None:
@@ -153,9 +154,12 @@ class PacketReader:
             if len(self._buffer) < total:
                 return packets
             raw = bytes(self._buffer[:total])
-            del self._buffer[:total]
             if crc16(raw[:-2]) != (raw[-2] | (raw[-1] << 8)):
+                # Drop only the header: a packet cut short (a signal mid-write) takes its
+                # length from bytes of the next packets, which must still be found.
                 self.crc_errors += 1
+                del self._buffer[:4]
                 continue
+            del self._buffer[:total]
             body = unstuff(raw[7:-2])
             packets.append(Packet(raw[4], body[0], body[1:]))
