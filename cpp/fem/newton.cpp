@@ -16,6 +16,11 @@ constexpr int kStallWindow = 12;
 constexpr double kStallRatio = 0.5;
 // Lagged policy: at most this many updates on the last solve's factor.
 constexpr int kMaxStaleUpdates = 3;
+// An update on a factor of another state that raises the merit is taken back and redone on
+// a fresh factor at the iterate before it. A large command change (the Diamond's plant sent
+// from 8 mm to 0 in one period) otherwise went on from the worse iterate, diverged into
+// indefinite tangents, stagnated and was sub-stepped: 1.1-5.5 s instead of ~50 ms.
+constexpr double kStaleDivergence = 1.0;
 
 }  // namespace
 
@@ -81,8 +86,22 @@ void solve_fixed_commands(const Model& m, Workspace& ws) {
   int since_factor = ws.factor_current && ws.factor->ok() ? 0 : -1;
   // Lagged: the first update may use the last solve's factor only if it is still that one.
   const bool stale_first = s.factor_policy == FactorPolicy::Lagged && lagged_factor_valid(ws);
+  bool stale_step = false;  // the last update was made on a factor of another state
   for (int it = 0;; ++it) {
-    const Measure now = measure(m, ws);
+    Measure now = measure(m, ws);
+    if (stale_step && now.merit() > kStaleDivergence * previous) {
+      ws.x = ws.x_backup;
+      ws.lambda = ws.lambda_backup;
+      const int bad = evaluate_at(m, ws);  // (that iterate was evaluated whole before)
+      if (bad >= 0) {
+        throw InvertedElementError(bad, element_det(m, ws.x, bad),
+                                   "restoring the iterate before a diverging update");
+      }
+      refactorize(m, ws);
+      if (ws.stats.tangent_consistent) ws.anderson.clear();
+      since_factor = 0;
+      now = measure(m, ws);
+    }
     ws.stats.residual = now.residual;
     ws.stats.constraint = now.constraint;
     const double merit = now.merit();
@@ -171,6 +190,9 @@ void solve_fixed_commands(const Model& m, Workspace& ws) {
       since_factor = 0;
     }
     previous = merit;
+    // (The background policy's factors are old by design: it factorises in the foreground
+    // only when the iteration stalls.)
+    stale_step = since_factor != 0 && s.factor_policy != FactorPolicy::Background;
     newton_step(m, ws, now, dlambda);
     const bool modified = s.anderson_depth > 0 && s.factor_policy != FactorPolicy::EveryIteration &&
                           s.factor_policy != FactorPolicy::Lagged;

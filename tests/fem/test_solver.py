@@ -212,3 +212,23 @@ def test_lagged_falls_back_to_command_substeps_and_ends_one_update_from_its_fact
     assert np.abs(robot.effector_position() - reference.effector_position()).max() < 1e-7
     stale, fresh = robot.jacobian(fresh=False), reference.jacobian(fresh=True)
     assert np.linalg.norm(stale - fresh) <= 1e-3 * np.linalg.norm(fresh)
+
+
+@pytest.mark.parametrize("policy", ["reuse", "every_step", "lagged"])
+def test_a_large_command_change_on_an_old_factor_is_not_left_to_diverge(policy):
+    # From 8 mm back to 0 in one solve: the first update on the factor of the pulled state
+    # raises the merit; it is taken back and redone on a fresh factor. Going on from the worse
+    # iterate took 12-13 factorisations here (and 240 with sub-steps on the emulator's plant).
+    robot = softservo.load_scene("diamond")
+    robot.workspace.factor_policy = policy
+    reference = robot.spawn()
+    reference.workspace.factor_policy = "every_iteration"
+    target = np.array([-2.53, 7.12, 2.66, -7.87]) * 1e-3
+    for s in np.linspace(0.05, 1.0, 20):
+        robot.set_cable_displacement(s * target)
+    robot.set_cable_displacement(np.zeros(4))
+    reference.set_cable_displacement(np.zeros(4))
+    assert robot.stats.bisections == 0
+    assert robot.stats.factorizations <= 5
+    assert robot.stats.residual <= robot.workspace.rtol
+    assert np.abs(robot.effector_position() - reference.effector_position()).max() < 1e-7

@@ -167,6 +167,15 @@ class EmulatedRobot:
                     os.write(fd, reply)
 
     def _goal_written(self) -> None:
+        # Called by the bus under self._lock, as the sync write arrives. The goals are taken
+        # now, not when the physics thread next steps: a step may take longer than a period
+        # (a large command change), and a torque-off written meanwhile must not cancel a
+        # goal the servos received with torque on.
+        for k, servo_id in enumerate(self.cable_ids):
+            servo = self.bus.servos.get(servo_id)
+            if servo is not None and servo.torque:  # torque off: the spool holds
+                goal = servo.signed(ADDR_GOAL_POSITION) - start_ticks(servo_id)
+                self._command[k] = self._ticks_to_m(goal)
         self._step_due.set()
 
     def _write_record(self, instruction: int) -> None:
@@ -201,11 +210,6 @@ class EmulatedRobot:
             if self._stop.is_set():
                 break
             with self._lock:
-                for k, servo_id in enumerate(self.cable_ids):
-                    servo = self.bus.servos.get(servo_id)
-                    if servo is not None and servo.torque:  # torque off: the spool holds
-                        goal = servo.signed(ADDR_GOAL_POSITION) - start_ticks(servo_id)
-                        self._command[k] = self._ticks_to_m(goal)
                 command = self._command.copy()
             self.robot.send(command)
             self.steps += 1
