@@ -67,3 +67,28 @@ def make_box_model(
 def box_model():
     """Factory for small box models (see make_box_model)."""
     return make_box_model
+
+
+def tangent_fd_error(ws: _fem.Workspace, fixed: np.ndarray, eps: float, seed: int) -> float:
+    """Relative error of the tangent product K v against central differences of the residual.
+
+    The differences are taken at fixed tensions along a random direction ``v`` of the free
+    DOFs (``fixed``: the model's per-node fixed flags); the state is restored afterwards.
+    """
+    x0 = ws.positions.copy()
+    v = np.random.default_rng(seed).standard_normal(int(np.count_nonzero(~fixed)) * 3)
+    step = np.zeros_like(x0)
+    step[~fixed] = v.reshape(-1, 3)
+    ws.positions = x0 + eps * step
+    plus = ws.residual.copy()
+    ws.positions = x0 - eps * step
+    minus = ws.residual.copy()
+    ws.positions = x0
+    fd = (plus - minus) / (2 * eps)
+    return float(np.linalg.norm(fd - ws.tangent_product(v)) / np.linalg.norm(fd))
+
+
+@pytest.fixture
+def tangent_check():
+    """The tangent-product check against finite differences (see tangent_fd_error)."""
+    return tangent_fd_error

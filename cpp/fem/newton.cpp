@@ -19,8 +19,12 @@ constexpr int kMaxStaleUpdates = 3;
 // An update on a factor of another state that raises the merit is taken back and redone on
 // a fresh factor at the iterate before it. A large command change (the Diamond's plant sent
 // from 8 mm to 0 in one period) otherwise went on from the worse iterate, diverged into
-// indefinite tangents, stagnated and was sub-stepped: 1.1-5.5 s instead of ~50 ms.
+// indefinite tangents, stagnated and was sub-stepped: 1.1-5.5 s instead of ~50 ms. The first
+// update of a solve turns the command change (a cable constraint merit) into a force
+// residual, so there only a rise of an order of magnitude counts (measured: 3.6-3.8x on a
+// small beam whose reuse policy then converges on its old factor, 114-220x on the Diamonds).
 constexpr double kStaleDivergence = 1.0;
+constexpr double kStaleDivergenceFirst = 10.0;
 
 }  // namespace
 
@@ -89,7 +93,8 @@ void solve_fixed_commands(const Model& m, Workspace& ws) {
   bool stale_step = false;  // the last update was made on a factor of another state
   for (int it = 0;; ++it) {
     Measure now = measure(m, ws);
-    if (stale_step && now.merit() > kStaleDivergence * previous) {
+    if (stale_step &&
+        now.merit() > (it == 1 ? kStaleDivergenceFirst : kStaleDivergence) * previous) {
       ws.x = ws.x_backup;
       ws.lambda = ws.lambda_backup;
       const int bad = evaluate_at(m, ws);  // (that iterate was evaluated whole before)

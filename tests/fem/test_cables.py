@@ -162,7 +162,7 @@ def test_compliance_is_consistent_with_the_jacobian(sofa_scene):
     assert np.allclose(HaT.T @ Z, Waa, rtol=1e-9, atol=0)
 
 
-def test_a_routed_cable_adds_one_block_per_segment_to_the_pattern(box_model):
+def test_a_routed_cable_adds_one_block_per_segment_to_the_pattern(box_model, tangent_check):
     # The geometric stiffness of a cable couples the two ends of each segment only, so K's
     # pattern holds one block per segment (at most (3 * 8)^2 / 2 new upper entries each), not
     # a dense block over all the cable's nodes; and K stays the residual's derivative there.
@@ -178,16 +178,4 @@ def test_a_routed_cable_adds_one_block_per_segment_to_the_pattern(box_model):
     ws = _fem.Workspace(routed)
     ws.set_cable_displacement(np.array([1e-3]))
     assert ws.cable_tension[0] > 0
-    x0 = ws.positions.copy()
-    free = ~np.asarray(routed.fixed, dtype=bool)
-    v = np.random.default_rng(1).standard_normal(routed.n_free)
-    step = np.zeros_like(x0)
-    step[free] = v.reshape(-1, 3)
-    eps = 1e-7
-    ws.positions = x0 + eps * step
-    plus = ws.residual.copy()
-    ws.positions = x0 - eps * step
-    minus = ws.residual.copy()
-    ws.positions = x0
-    fd = (plus - minus) / (2 * eps)
-    assert np.linalg.norm(fd - ws.tangent_product(v)) <= 1e-6 * np.linalg.norm(fd)
+    assert tangent_check(ws, np.asarray(routed.fixed, dtype=bool), 1e-7, seed=1) <= 1e-6

@@ -29,27 +29,15 @@ def trunk():
     return softservo.load_scene("trunk")
 
 
-def test_exact_tangent_is_the_residual_derivative_on_the_trunk(trunk):
+def test_exact_tangent_is_the_residual_derivative_on_the_trunk(trunk, tangent_check):
     # Under a cable pull (several cables taut): K v against central differences of the
     # residual at fixed tensions; the error falls with the step as eps^2.
     trunk.reset()
     trunk.set_cable_displacement(np.array([0.0, 0.006, 0, 0, 0, 0, 0, 0]))
     ws = trunk.workspace
     assert np.count_nonzero(ws.cable_tension > 0) >= 3
-    free = ~np.asarray(trunk.model.fixed, dtype=bool)
-    x0 = ws.positions.copy()
-    v = np.random.default_rng(3).standard_normal(trunk.model.n_free)
-    step = np.zeros_like(x0)
-    step[free] = v.reshape(-1, 3)
-    errors = []
-    for eps in (1e-6, 1e-7):
-        ws.positions = x0 + eps * step
-        plus = ws.residual.copy()
-        ws.positions = x0 - eps * step
-        minus = ws.residual.copy()
-        ws.positions = x0
-        fd = (plus - minus) / (2 * eps)
-        errors.append(np.linalg.norm(fd - ws.tangent_product(v)) / np.linalg.norm(fd))
+    fixed = np.asarray(trunk.model.fixed, dtype=bool)
+    errors = [tangent_check(ws, fixed, eps, seed=3) for eps in (1e-6, 1e-7)]
     assert errors[1] < 1e-7 and errors[1] < 0.05 * errors[0]
     trunk.reset()
 
