@@ -3,6 +3,7 @@
 
 #include "convert.hpp"
 #include "fem/reduced.hpp"
+#include "fem/reduced_passes.hpp"
 
 namespace bindings {
 namespace {
@@ -160,6 +161,30 @@ tensions, and Waa, Wea, J at the last equilibrium.)doc")
                              [](const fem::ReducedState& st) { return matrix_array(st.J); })
       .def_property_readonly("internal_forces",
                              [](const fem::ReducedState& st) { return vector_array(st.f_int); })
+      .def(
+          "internal_forces_at",
+          [](const fem::ReducedState& st, const Array& q) {
+            const fem::VecX qv = to_vector(q, st.model->modes, "reduced coordinates");
+            fem::ReducedState scratch = st;  // the pass changes warm starts and scratch only
+            const int bad = fem::reduced_passes::forces(*st.model, scratch, qv);
+            if (bad >= 0) {
+              throw fem::InvertedElementError(st.model->element_ids[bad],
+                                              fem::reduced_passes::element_det(*st.model, qv, bad),
+                                              "at the given reduced coordinates");
+            }
+            return vector_array(scratch.f_int);
+          },
+          py::arg("q"),
+          "Reduced internal force at q (N m; the state is left as it is), for checks of the "
+          "tangent.")
+      .def_property_readonly(
+          "tangent_stiffness",
+          [](const fem::ReducedState& st) {
+            const fem::MatX K = st.K.selfadjointView<Eigen::Lower>();
+            return py::make_tuple(matrix_array(K), vector_array(st.q_tangent));
+          },
+          "(K, q_K): the elastic tangent of the reduced forces (without the cables) and the "
+          "state it was evaluated at.")
       .def_property_readonly("stats",
                              [](const fem::ReducedState& st) { return stats_dict(st.stats); });
 }

@@ -398,9 +398,19 @@ ReducedModel build_reduced_model(ReducedModel s) {
     s.K_const.noalias() += (2.0 * s.mu * s.element_weights[e]) * At.lazyProduct(At.transpose());
   }
   s.padded_modes = (r + 3) / 4 * 4;
-  MatX padded = MatX::Zero(s.padded_modes, s.element_maps.cols());
-  padded.topRows(r) = s.element_maps;
-  s.element_maps = std::move(padded);
+  s.n_blocks = (s.n_elements + 3) / 4;
+  s.element_maps4.setZero(36 * s.padded_modes, s.n_blocks);
+  s.element_weights4.setZero(4 * s.n_blocks);
+  for (int e = 0; e < s.n_elements; ++e) {
+    s.element_weights4[e] = s.element_weights[e];
+    for (int k = 0; k < 9; ++k) {
+      for (int i = 0; i < r; ++i) {
+        s.element_maps4((9 * i + k) * 4 + e % 4, e / 4) =
+            s.element_maps(i, static_cast<Eigen::Index>(9) * e + k);
+      }
+    }
+  }
+  s.element_maps = MatX();  // the passes read element_maps4 only
   return s;
 }
 
@@ -411,7 +421,8 @@ ReducedState::ReducedState(std::shared_ptr<const ReducedModel> m) : model(std::m
 void reduced_reset(const ReducedModel& m, ReducedState& st) {
   const int r = m.modes, na = m.n_actuators();
   st.q.setZero(r);
-  st.rotation.assign(m.n_elements, Eigen::Quaterniond::Identity());
+  st.rotation.setZero(16, m.n_blocks);
+  st.rotation.topRows(4).setOnes();  // identity quaternions
   st.force_mode.assign(na, 0);
   st.delta_cmd.setZero(na);
   st.lambda_cmd.setZero(na);
@@ -420,9 +431,10 @@ void reduced_reset(const ReducedModel& m, ReducedState& st) {
   st.effector.setZero(m.n_effector_dofs());
   st.Ha.setZero(na, r);
   st.cable_hessian.assign(na, MatX::Zero(r, r));
-  st.element_FR.setZero(27, m.n_elements);
-  st.Zc.setZero(m.padded_modes, 4 * kTangentChunk);
-  st.Wc.setZero(m.padded_modes, 4 * kTangentChunk);
+  st.element_FR.setZero(108, m.n_blocks);
+  st.fl.setZero(4, m.padded_modes);
+  st.Zc.setZero(16 * m.padded_modes * kTangentBlocks);
+  st.Wc.setZero(16 * m.padded_modes * kTangentBlocks);
   st.seg_grad.setZero(r);
   st.factor_current = false;
   st.Waa.setZero(na, na);

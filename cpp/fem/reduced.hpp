@@ -38,11 +38,18 @@ struct ReducedModel {
   int n_elements = 0;           // sampled elements
   Eigen::VectorXi element_ids;  // their indices in the mesh (for error messages)
   double mu = 0.0, lambda = 0.0;
-  MatX element_maps;     // padded_modes x (9 n_elements): A_e^T in columns [9 e, 9 e + 9),
-                         // rows past `modes` zero (build_reduced_model pads them)
-  VecX element_weights;  // w_e V_e (m^3)
-  VecX gravity;          // V^T f_gravity (reduced, N m)
-  MatX K_const;          // sum_e w_e V_e 2 mu A_e^T A_e: the constant part of the tangent
+  // Input of build_reduced_model (which empties it): modes x (9 n_elements), A_e^T in columns
+  // [9 e, 9 e + 9).
+  MatX element_maps;
+  // The maps the passes read, interleaved by four elements: column b holds elements
+  // 4 b .. 4 b + 3, entry A_e(k, i) at row (9 i + k) 4 + e % 4 (mode-major, then the 9 entries
+  // of vec F, then the lane); modes past `modes` and lanes past n_elements are zero.
+  MatX element_maps4;     // (36 padded_modes) x n_blocks
+  VecX element_weights;   // w_e V_e (m^3)
+  VecX element_weights4;  // the same, padded with zeros to 4 n_blocks
+  int n_blocks = 0;       // ceil(n_elements / 4)
+  VecX gravity;           // V^T f_gravity (reduced, N m)
+  MatX K_const;           // sum_e w_e V_e 2 mu A_e^T A_e: the constant part of the tangent
   std::vector<ReducedCable> cables;
   Points effector_rest;  // 3 x n_effectors
   MatX effector_map;     // (3 n_effectors) x modes
@@ -51,8 +58,8 @@ struct ReducedModel {
   int n_effector_dofs() const { return static_cast<int>(effector_map.rows()); }
 };
 
-// Checks sizes and finiteness (InputError naming the array), pads the element maps to
-// padded_modes rows and derives K_const.
+// Checks sizes and finiteness (InputError naming the array), interleaves the element maps
+// (element_maps4, padded to padded_modes and to whole blocks) and derives K_const.
 ReducedModel build_reduced_model(ReducedModel spec);
 
 struct ReducedSettings {
@@ -80,13 +87,13 @@ struct ReducedStats {
 // the cable Hessians are not kept: the next solve re-evaluates them at the restored q.
 struct ReducedSaved {
   VecX q, q_tangent, delta, lambda, delta_cmd, lambda_cmd, effector;
-  std::vector<Eigen::Quaterniond> rotation;
+  MatX rotation;
   std::vector<char> force_mode;
   MatX K, Waa, Wea, J;
 };
 
-// Elements per block of the tangent pass (their Z_e stay in the L1 cache).
-constexpr int kTangentChunk = 16;
+// Blocks of four elements per chunk of the tangent pass (their Z_e and c_e Z_e stay in cache).
+constexpr int kTangentBlocks = 4;
 
 struct ReducedState {
   explicit ReducedState(std::shared_ptr<const ReducedModel> model);
@@ -95,28 +102,32 @@ struct ReducedState {
   ReducedSettings settings;
   ReducedStats stats;
 
-  VecX q;                                    // reduced coordinates (m)
-  std::vector<Eigen::Quaterniond> rotation;  // warm starts of the sampled elements' polar R
-  std::vector<char> force_mode;              // per cable: tension commanded instead of shortening
-  VecX delta_cmd, lambda_cmd;                // commands (m, N)
-  VecX delta, lambda;                        // current shortening and tension
-  VecX effector;                             // (3 n_effectors)
-  MatX Ha;                                   // d delta / dq (n_a x r)
-  std::vector<MatX> cable_hessian;           // d^2 L / dq^2 per cable (r x r)
-  VecX f_int;                                // reduced internal force
+  VecX q;  // reduced coordinates (m)
+  // Warm starts of the sampled elements' polar R as unit quaternions, four elements a column:
+  // rows 0-3 w, 4-7 x, 8-11 y, 12-15 z of the lanes (16 x n_blocks).
+  MatX rotation;
+  std::vector<char> force_mode;     // per cable: tension commanded instead of shortening
+  VecX delta_cmd, lambda_cmd;       // commands (m, N)
+  VecX delta, lambda;               // current shortening and tension
+  VecX effector;                    // (3 n_effectors)
+  MatX Ha;                          // d delta / dq (n_a x r)
+  std::vector<MatX> cable_hessian;  // d^2 L / dq^2 per cable (r x r)
+  VecX f_int;                       // reduced internal force
   MatX K;                        // elastic tangent at q_tangent without the cables (lower triangle)
   VecX q_tangent;                // where K was evaluated
   bool evaluated = false;        // f_int, Ha, cable_hessian, element_FR are those of q
   bool tangent_current = false;  // K is the tangent at q
   MatX Waa, Wea, J;              // at the last equilibrium
 
-  // Scratch, sized once: vec F and vec R of every sampled element at q (18 x m), Z_e^T and
-  // (c_e Z_e)^T of a chunk of elements (padded_modes x 4 per element), the factorised tangent,
-  // Newton's work vectors.
+  // Scratch, sized once: vec F, vec R and the twist coefficients D of every sampled element at
+  // q, four elements a column (entry k of element e at row 4 k + e % 4 of column e / 4,
+  // 108 x n_blocks); Z_e and c_e Z_e of a chunk of blocks (16 padded_modes per block, see
+  // reduced_passes.cpp); the factorised tangent; Newton's work vectors.
   MatX element_FR;
-  MatX Zc, Wc;
-  VecX qp, fp;  // q and f_int, padded
-  MatX Kp;      // the element part of K, padded
+  VecX Zc, Wc;
+  VecX qp;  // q, padded
+  MatX fl;  // f_int per lane of the force pass (4 x padded_modes)
+  MatX Kl;  // the element part of K per lane (4 x padded_modes^2, column j P + i: K(i, j))
   Eigen::LLT<MatX> llt;
   // llt holds K + sum_c lambda_c d^2 L_c/dq^2 for the current K, cable Hessians and
   // factored_lambda (then the first Newton iteration of the next solve reuses it).
@@ -125,7 +136,7 @@ struct ReducedState {
   MatX Kt, Y, W;
   VecX seg_grad;  // S_j^T u of a cable segment
   VecX residual, ext, dq0, dq, q0, lam;
-  std::vector<Eigen::Quaterniond> rotation0;
+  MatX rotation0;
   ReducedSaved saved;
 };
 

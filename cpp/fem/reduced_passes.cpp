@@ -9,79 +9,24 @@
 namespace fem::reduced_passes {
 namespace {
 
-using Vec9 = Eigen::Matrix<double, 9, 1>;
 using lanes::Lane;
 using lanes::Mask;
 using lanes::Mat3L;
 
-const double* element_base(const ReducedModel& m, int e) {
-  return m.element_maps.data() + static_cast<Eigen::Index>(e) * 9 * m.padded_modes;
-}
+// The element maps of block b (elements 4 b .. 4 b + 3): A_e(k, i) at [(9 i + k) 4 + e % 4].
+const double* block_maps(const ReducedModel& m, int b) { return m.element_maps4.col(b).data(); }
 
-// vec F - vec I = A_e q of sampled element e for the padded q.
-Vec9 element_strain(const ReducedModel& m, int e, const VecX& qp) {
-  const int P = m.padded_modes;
-  const double* A = element_base(m, e);
-  Vec4 acc[9];
-  for (int k = 0; k < 9; ++k) acc[k].setZero();
-  for (int i = 0; i < P; i += 4) {
-    const Vec4 qb = qp.segment<4>(i);
-    for (int k = 0; k < 9; ++k) acc[k] += Eigen::Map<const Vec4>(A + k * P + i).cwiseProduct(qb);
-  }
-  Vec9 f;
-  for (int k = 0; k < 9; ++k) f[k] = acc[k].sum();
-  return f;
-}
-
-// f(i:i+4) += A_e^T(i:i+4, :) v over the padded modes.
-void add_element_force(const ReducedModel& m, int e, const Vec9& v, VecX& f) {
-  const int P = m.padded_modes;
-  const double* A = element_base(m, e);
-  for (int i = 0; i < P; i += 4) {
-    // Three independent sums: one chain of nine FMAs per block was latency-bound.
-    Vec4 acc[3] = {f.segment<4>(i), Vec4::Zero(), Vec4::Zero()};
-    for (int k = 0; k < 9; ++k) acc[k % 3] += Eigen::Map<const Vec4>(A + k * P + i) * v[k];
-    f.segment<4>(i) = acc[0] + acc[1] + acc[2];
+// vec F - vec I = A_e q of the four elements of block b for the padded q: mode by mode, nine
+// independent sums, no lane gathers.
+void block_strain(const ReducedModel& m, int b, const VecX& qp, Lane f[9]) {
+  const double* A = block_maps(m, b);
+  for (int k = 0; k < 9; ++k) f[k].setZero();
+  for (int i = 0; i < m.padded_modes; ++i) {
+    const double qi = qp[i];
+    const double* a = A + 36 * i;
+    for (int k = 0; k < 9; ++k) f[k] += Eigen::Map<const Lane>(a + 4 * k) * qi;
   }
 }
-
-// Rows i..i+4B of Z = A_e^T g (padded_modes x 4, column-major with leading dimension P) and of
-// W = Z c for c = diag(c00, C) (C 3 x 3 symmetric). g = (vec R, vec R[e_k]x) has 27 non-zeros:
-// R[e_0]x = (0, R_2, -R_1), R[e_1]x = (-R_2, 0, R_0), R[e_2]x = (R_1, -R_0, 0) by columns R_j.
-// B blocks of 4 modes share each broadcast of R.
-template <int B>
-void element_z_rows(const double* A, int P, int i, const double* R, double c00, const Mat3& C,
-                    double* Z, double* W) {
-  Vec4 z[B][4];
-  for (int b = 0; b < B; ++b) {
-    for (int c = 0; c < 4; ++c) z[b][c].setZero();
-  }
-  for (int row = 0; row < 3; ++row) {
-    Vec4 a0[B], a1[B], a2[B];  // rows of A_e for the entries (row, column 0 / 1 / 2) of dF
-    for (int b = 0; b < B; ++b) {
-      a0[b] = Eigen::Map<const Vec4>(A + row * P + i + 4 * b);
-      a1[b] = Eigen::Map<const Vec4>(A + (3 + row) * P + i + 4 * b);
-      a2[b] = Eigen::Map<const Vec4>(A + (6 + row) * P + i + 4 * b);
-    }
-    const double r0 = R[row], r1 = R[3 + row], r2 = R[6 + row];  // R(row, 0..2)
-    for (int b = 0; b < B; ++b) {
-      z[b][0] += a0[b] * r0 + a1[b] * r1 + a2[b] * r2;
-      z[b][1] += a1[b] * r2 - a2[b] * r1;
-      z[b][2] += a2[b] * r0 - a0[b] * r2;
-      z[b][3] += a0[b] * r1 - a1[b] * r0;
-    }
-  }
-  for (int b = 0; b < B; ++b) {
-    const int row = i + 4 * b;
-    for (int c = 0; c < 4; ++c) Eigen::Map<Vec4>(Z + c * P + row) = z[b][c];
-    Eigen::Map<Vec4>(W + row) = c00 * z[b][0];
-    for (int c = 0; c < 3; ++c) {
-      Eigen::Map<Vec4>(W + (c + 1) * P + row) =
-          z[b][1] * C(0, c) + z[b][2] * C(1, c) + z[b][3] * C(2, c);
-    }
-  }
-}
-
 // polar_rotation for four elements at once (det F > 0 in every lane): the same warm-started
 // Newton steps with Cayley updates of the unit quaternions (qw, qx, qy, qz) and the same
 // convergence test, per lane (a converged lane is left as it is). Returns the lanes where the
@@ -128,64 +73,17 @@ Mask polar_lanes(const Mat3L& F, Lane& qw, Lane& qx, Lane& qy, Lane& qz, Mat3L& 
 }
 
 // K(i:i+4B, j:j+4) += sum_k Z(i:i+4B, k) W(j:j+4, k) over the first `cols` columns of Z and W
-// (column-major, leading dimension ld): the accumulators stay in registers over k.
-template <int B>
-void rank_tile(double* K, const double* Z, const double* W, Eigen::Index ld, int cols, int i,
-               int j) {
-  Vec4 acc[B][4];
-  for (int b = 0; b < B; ++b) {
-    for (int c = 0; c < 4; ++c) acc[b][c].setZero();
-  }
-  for (int k = 0; k < cols; ++k) {
-    const double* zk = Z + k * ld + i;
-    const double* wk = W + k * ld + j;
-    for (int b = 0; b < B; ++b) {
-      const Vec4 z = Eigen::Map<const Vec4>(zk + 4 * b);
-      for (int c = 0; c < 4; ++c) acc[b][c] += z * wk[c];
-    }
-  }
-  for (int b = 0; b < B; ++b) {
-    for (int c = 0; c < 4; ++c) Eigen::Map<Vec4>(K + (j + c) * ld + i + 4 * b) += acc[b][c];
-  }
-}
 
-// The lower 4 x 4-block triangle of K (P x P) += Z W^T over the first `cols` columns.
-void rank_update(MatX& K, const MatX& Z, const MatX& W, int cols) {
-  const int P = static_cast<int>(K.rows());
-  for (int j = 0; j < P; j += 4) {
-    int i = j;
-    for (; i + 8 <= P; i += 8) rank_tile<2>(K.data(), Z.data(), W.data(), P, cols, i, j);
-    if (i < P) rank_tile<1>(K.data(), Z.data(), W.data(), P, cols, i, j);
-  }
-}
-
-}  // namespace
-
-namespace {
-
-// Forces of elements e0..e0+3 (those below n) added to st.fp, with vec F, vec R and the
-// consistent twist D of each in st.element_FR. Returns the first inverted element, or -1.
-int force_block(const ReducedModel& m, ReducedState& st, int e0) {
-  const int count = std::min(4, m.n_elements - e0);
+// Forces of the four elements of block b (lanes past n_elements are the maps' zero padding:
+// F = I, weight 0) added to st.fl lane by lane; vec F, vec R and the consistent twist D of each
+// into st.element_FR, its rotation into st.rotation. Returns the first inverted element, or -1.
+int force_block(const ReducedModel& m, ReducedState& st, int b) {
+  const int e0 = 4 * b, count = std::min(4, m.n_elements - e0), P = m.padded_modes;
+  Lane f[9];
+  block_strain(m, b, st.qp, f);
   Mat3L F;
-  Lane qw = Lane::Ones(), qx = Lane::Zero(), qy = Lane::Zero(), qz = Lane::Zero();
   for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) F.a[i][j] = Lane::Constant(i == j ? 1.0 : 0.0);
-  }
-  for (int l = 0; l < count; ++l) {
-    Eigen::Map<Vec9> f(st.element_FR.col(e0 + l).data());
-    f = element_strain(m, e0 + l, st.qp);
-    f[0] += 1.0;
-    f[4] += 1.0;
-    f[8] += 1.0;
-    for (int i = 0; i < 3; ++i) {
-      for (int j = 0; j < 3; ++j) F.a[i][j][l] = f[i + 3 * j];
-    }
-    const Eigen::Quaterniond& r = st.rotation[e0 + l];
-    qw[l] = r.w();
-    qx[l] = r.x();
-    qy[l] = r.y();
-    qz[l] = r.z();
+    for (int j = 0; j < 3; ++j) F.a[i][j] = f[i + 3 * j] + (i == j ? 1.0 : 0.0);
   }
   const Lane det = F.a[0][0] * (F.a[1][1] * F.a[2][2] - F.a[1][2] * F.a[2][1]) -
                    F.a[0][1] * (F.a[1][0] * F.a[2][2] - F.a[1][2] * F.a[2][0]) +
@@ -193,23 +91,33 @@ int force_block(const ReducedModel& m, ReducedState& st, int e0) {
   for (int l = 0; l < count; ++l) {
     if (!(det[l] > 0)) return e0 + l;
   }
+  double* rot = st.rotation.col(b).data();
+  Lane qw = Eigen::Map<const Lane>(rot), qx = Eigen::Map<const Lane>(rot + 4);
+  Lane qy = Eigen::Map<const Lane>(rot + 8), qz = Eigen::Map<const Lane>(rot + 12);
   Mat3L R;
   const Mask gave_up = polar_lanes(F, qw, qx, qy, qz, R);
-  for (int l = 0; l < count; ++l) {
-    Eigen::Quaterniond& rot = st.rotation[e0 + l];
-    if (gave_up[l]) {
+  if (gave_up.any()) {
+    for (int l = 0; l < count; ++l) {
+      if (!gave_up[l]) continue;
       Mat3 Fl, Rl;
       for (int i = 0; i < 3; ++i) {
         for (int j = 0; j < 3; ++j) Fl(i, j) = F.a[i][j][l];
       }
-      polar_rotation(Fl, rot, Rl);  // det F > 0 here
+      Eigen::Quaterniond start(rot[l], rot[4 + l], rot[8 + l], rot[12 + l]);
+      polar_rotation(Fl, start, Rl);  // det F > 0 here; from the original warm start
+      qw[l] = start.w();
+      qx[l] = start.x();
+      qy[l] = start.y();
+      qz[l] = start.z();
       for (int i = 0; i < 3; ++i) {
         for (int j = 0; j < 3; ++j) R.a[i][j][l] = Rl(i, j);
       }
-    } else {
-      rot = Eigen::Quaterniond(qw[l], qx[l], qy[l], qz[l]);
     }
   }
+  Eigen::Map<Lane>{rot} = qw;
+  Eigen::Map<Lane>{rot + 4} = qx;
+  Eigen::Map<Lane>{rot + 8} = qy;
+  Eigen::Map<Lane>{rot + 12} = qz;
   Lane D[3][3];
   lanes::consistent_twist(m.lambda, m.mu, F, R, D);
   // P = 2 mu (F - R) + lambda tr(R^T F - I) R (corotational_stress), weighted.
@@ -217,102 +125,203 @@ int force_block(const ReducedModel& m, ReducedState& st, int e0) {
   for (int i = 0; i < 3; ++i) {
     for (int j = 0; j < 3; ++j) tr += R.a[i][j] * F.a[i][j];
   }
+  const Lane w = m.element_weights4.segment<4>(e0).array();
   const Lane lt = m.lambda * tr;
-  for (int l = 0; l < count; ++l) {
-    const int e = e0 + l;
-    double* fr = st.element_FR.col(e).data();
-    const double w = m.element_weights[e];
-    Vec9 wP;
-    for (int j = 0; j < 3; ++j) {
-      for (int i = 0; i < 3; ++i) {
-        const double r = R.a[i][j][l];
-        fr[9 + i + 3 * j] = r;
-        fr[18 + i + 3 * j] = D[i][j][l];
-        wP[i + 3 * j] = w * (2.0 * m.mu * (F.a[i][j][l] - r) + lt[l] * r);
-      }
+  double* fr = st.element_FR.col(b).data();
+  Lane wP[9];
+  for (int j = 0; j < 3; ++j) {
+    for (int i = 0; i < 3; ++i) {
+      const int k = i + 3 * j;
+      Eigen::Map<Lane>{fr + 4 * k} = F.a[i][j];
+      Eigen::Map<Lane>{fr + 4 * (9 + k)} = R.a[i][j];
+      Eigen::Map<Lane>{fr + 4 * (18 + k)} = D[i][j];
+      wP[k] = w * (2.0 * m.mu * (F.a[i][j] - R.a[i][j]) + lt * R.a[i][j]);
     }
-    add_element_force(m, e, wP, st.fp);
+  }
+  // f_i += A_e(:, i)^T w P per lane (three independent sums per mode).
+  const double* A = block_maps(m, b);
+  double* fl = st.fl.data();
+  for (int i = 0; i < P; ++i) {
+    const double* a = A + 36 * i;
+    Lane acc[3] = {Eigen::Map<const Lane>(fl + 4 * i), Lane::Zero(), Lane::Zero()};
+    for (int k = 0; k < 9; ++k) acc[k % 3] += Eigen::Map<const Lane>(a + 4 * k) * wP[k];
+    Eigen::Map<Lane>{fl + 4 * i} = acc[0] + acc[1] + acc[2];
   }
   return -1;
 }
 
-// Z_e^T and (c_e Z_e)^T of element e into columns 4 l .. 4 l + 3 of st.Zc and st.Wc.
-void element_columns(const ReducedModel& m, ReducedState& st, int e, int l, TangentKind kind) {
+// Z_e = g_e^T A_e (4 x r) and W_e = c_e Z_e, c_e = diag(lambda w_e, w_e D_e), of the four
+// elements of block b, mode by mode across the lanes, into slot s of the chunk's scratch:
+// (Z_e)_{c i} of lane l at [((s P + i) 4 + c) 4 + l] of st.Zc (W likewise in st.Wc).
+// g = (vec R, vec R[e_k]x) has 27 non-zeros: R[e_0]x = (0, R_2, -R_1), R[e_1]x = (-R_2, 0, R_0),
+// R[e_2]x = (R_1, -R_0, 0) by columns R_j.
+void block_columns(const ReducedModel& m, ReducedState& st, int b, int s, TangentKind kind) {
   const int P = m.padded_modes;
-  const double* fr = st.element_FR.col(e).data();
-  Mat3 D;
+  const double* fr = st.element_FR.col(b).data();
+  const Lane w = m.element_weights4.segment<4>(4 * b).array();
+  Lane R[9], C[3][3];
+  for (int k = 0; k < 9; ++k) R[k] = Eigen::Map<const Lane>(fr + 4 * (9 + k));
   if (kind == TangentKind::Consistent) {
-    D = Eigen::Map<const Mat3>(fr + 18);
+    for (int k = 0; k < 9; ++k) C[k % 3][k / 3] = w * Eigen::Map<const Lane>(fr + 4 * (18 + k));
   } else {
-    bool projected = false;
-    D = corotational_twist(Eigen::Map<const Mat3>(fr), Eigen::Map<const Mat3>(fr + 9), m.mu,
-                           m.lambda, kind, projected);
+    for (int k = 0; k < 9; ++k) C[k % 3][k / 3].setZero();
+    for (int l = 0; l < std::min(4, m.n_elements - 4 * b); ++l) {
+      Mat3 Fe, Re;
+      for (int k = 0; k < 9; ++k) {
+        Fe(k % 3, k / 3) = fr[4 * k + l];
+        Re(k % 3, k / 3) = fr[4 * (9 + k) + l];
+      }
+      bool projected = false;
+      const Mat3 D = corotational_twist(Fe, Re, m.mu, m.lambda, kind, projected);
+      for (int k = 0; k < 9; ++k) C[k % 3][k / 3][l] = w[l] * D(k % 3, k / 3);
+    }
   }
-  const double wv = m.element_weights[e];
-  const Mat3 C = wv * D;
-  const double* A = element_base(m, e);
-  double* Z = st.Zc.col(4 * l).data();
-  double* W = st.Wc.col(4 * l).data();
-  int i = 0;
-  for (; i + 8 <= P; i += 8) element_z_rows<2>(A, P, i, fr + 9, m.lambda * wv, C, Z, W);
-  if (i < P) element_z_rows<1>(A, P, i, fr + 9, m.lambda * wv, C, Z, W);
+  const Lane c00 = m.lambda * w;
+  const double* A = block_maps(m, b);
+  double* Z = st.Zc.data() + static_cast<Eigen::Index>(s) * P * 16;
+  double* W = st.Wc.data() + static_cast<Eigen::Index>(s) * P * 16;
+  for (int i = 0; i < P; ++i) {
+    const double* a = A + 36 * i;
+    Lane z[4];
+    for (int c = 0; c < 4; ++c) z[c].setZero();
+    for (int row = 0; row < 3; ++row) {
+      // Entries (row, column 0 / 1 / 2) of dF, and R(row, 0..2).
+      const Lane a0 = Eigen::Map<const Lane>(a + 4 * row);
+      const Lane a1 = Eigen::Map<const Lane>(a + 4 * (3 + row));
+      const Lane a2 = Eigen::Map<const Lane>(a + 4 * (6 + row));
+      const Lane &r0 = R[row], &r1 = R[3 + row], &r2 = R[6 + row];
+      z[0] += a0 * r0 + a1 * r1 + a2 * r2;
+      z[1] += a1 * r2 - a2 * r1;
+      z[2] += a2 * r0 - a0 * r2;
+      z[3] += a0 * r1 - a1 * r0;
+    }
+    for (int c = 0; c < 4; ++c) Eigen::Map<Lane>{Z + 16 * i + 4 * c} = z[c];
+  }
+  // W = c Z in a second sweep (R and C together do not fit in the registers).
+  for (int i = 0; i < P; ++i) {
+    const double* zi = Z + 16 * i;
+    double* wi = W + 16 * i;
+    const Lane z1 = Eigen::Map<const Lane>(zi + 4), z2 = Eigen::Map<const Lane>(zi + 8);
+    const Lane z3 = Eigen::Map<const Lane>(zi + 12);
+    Eigen::Map<Lane>{wi} = c00 * Eigen::Map<const Lane>(zi);
+    for (int c = 0; c < 3; ++c) {
+      Eigen::Map<Lane>{wi + 4 * (c + 1)} = z1 * C[0][c] + z2 * C[1][c] + z3 * C[2][c];
+    }
+  }
+}
+
+// Lanes of K(i..i+3, j..j+1) += sum over the chunk's `slots` blocks and c of Z_{c i} W_{c j}
+// (per lane: the four elements of a block stay apart until finish_tangent). The accumulators
+// stay in registers over the chunk.
+inline __attribute__((always_inline)) void lane_tile(double* Kl, const double* Z, const double* W,
+                                                     int P, int slots, int i, int j) {
+  Lane acc[4][2];
+  for (int r = 0; r < 4; ++r) {
+    for (int q = 0; q < 2; ++q) acc[r][q] = Eigen::Map<const Lane>(Kl + 4 * ((j + q) * P + i + r));
+  }
+  const double* zi = Z + 16 * i;
+  const double* wj = W + 16 * j;
+  const int stride = 16 * P;
+  for (int s = 0; s < slots; ++s, zi += stride, wj += stride) {
+    for (int c = 0; c < 16; c += 4) {
+      const Lane w0 = Eigen::Map<const Lane>(wj + c), w1 = Eigen::Map<const Lane>(wj + 16 + c);
+      for (int r = 0; r < 4; ++r) {
+        const Lane z = Eigen::Map<const Lane>(zi + 16 * r + c);
+        acc[r][0] += z * w0;
+        acc[r][1] += z * w1;
+      }
+    }
+  }
+  for (int q = 0; q < 2; ++q) {
+    for (int r = 0; r < 4; ++r) Eigen::Map<Lane>{Kl + 4 * ((j + q) * P + i + r)} = acc[r][q];
+  }
+}
+
+// The lower triangle (in 4 x 2 tiles) of the lane sums st.Kl += Z W^T over the chunk.
+void lane_update(ReducedState& st, int P, int slots) {
+  for (int j = 0; j < P; j += 2) {
+    for (int i = j / 4 * 4; i < P; i += 4) {
+      lane_tile(st.Kl.data(), st.Zc.data(), st.Wc.data(), P, slots, i, j);
+    }
+  }
 }
 
 void start_forces(const ReducedModel& m, ReducedState& st, const VecX& q) {
   ++st.stats.force_evaluations;
   st.qp.setZero(m.padded_modes);
   st.qp.head(m.modes) = q;
-  st.fp.setZero(m.padded_modes);
+  st.fl.setZero(4, m.padded_modes);
+}
+
+// f_int from the lanes' sums.
+void finish_forces(const ReducedModel& m, ReducedState& st) {
+  st.f_int = st.fl.colwise().sum().transpose().head(m.modes);
+}
+
+void start_tangent(const ReducedModel& m, ReducedState& st) {
+  ++st.stats.tangent_evaluations;
+  st.Kl.setZero(4, static_cast<Eigen::Index>(m.padded_modes) * m.padded_modes);
+}
+
+// K = K_const + the lane sums (lower triangle).
+void finish_tangent(const ReducedModel& m, ReducedState& st) {
+  const int r = m.modes, P = m.padded_modes;
+  st.K = m.K_const;
+  for (int j = 0; j < r; ++j) {
+    const double* kl = st.Kl.data() + 4 * static_cast<Eigen::Index>(j) * P;
+    for (int i = j; i < r; ++i) {
+      st.K(i, j) += (kl[4 * i] + kl[4 * i + 1]) + (kl[4 * i + 2] + kl[4 * i + 3]);
+    }
+  }
 }
 
 }  // namespace
 
 int forces(const ReducedModel& m, ReducedState& st, const VecX& q) {
   start_forces(m, st, q);
-  for (int e0 = 0; e0 < m.n_elements; e0 += 4) {
-    const int bad = force_block(m, st, e0);
+  for (int b = 0; b < m.n_blocks; ++b) {
+    const int bad = force_block(m, st, b);
     if (bad >= 0) return bad;
   }
-  st.f_int = st.fp.head(m.modes);
+  finish_forces(m, st);
   return -1;
 }
 
 void tangent(const ReducedModel& m, ReducedState& st, TangentKind kind) {
-  const int n = m.n_elements, chunk = static_cast<int>(st.Zc.cols()) / 4;
-  ++st.stats.tangent_evaluations;
-  st.Kp.setZero(m.padded_modes, m.padded_modes);
-  for (int e0 = 0; e0 < n; e0 += chunk) {
-    const int count = std::min(chunk, n - e0);
-    for (int l = 0; l < count; ++l) element_columns(m, st, e0 + l, l, kind);
-    rank_update(st.Kp, st.Zc, st.Wc, 4 * count);
+  start_tangent(m, st);
+  for (int b0 = 0; b0 < m.n_blocks; b0 += kTangentBlocks) {
+    const int slots = std::min(kTangentBlocks, m.n_blocks - b0);
+    for (int s = 0; s < slots; ++s) block_columns(m, st, b0 + s, s, kind);
+    lane_update(st, m.padded_modes, slots);
   }
-  st.K = m.K_const + st.Kp.topLeftCorner(m.modes, m.modes);
+  finish_tangent(m, st);
 }
 
 int forces_and_tangent(const ReducedModel& m, ReducedState& st, const VecX& q, TangentKind kind) {
-  const int n = m.n_elements, chunk = static_cast<int>(st.Zc.cols()) / 4;
   start_forces(m, st, q);
-  st.Kp.setZero(m.padded_modes, m.padded_modes);
-  for (int e0 = 0; e0 < n; e0 += chunk) {
-    const int count = std::min(chunk, n - e0);
-    for (int b = 0; b < count; b += 4) {
-      const int bad = force_block(m, st, e0 + b);
+  start_tangent(m, st);
+  for (int b0 = 0; b0 < m.n_blocks; b0 += kTangentBlocks) {
+    const int slots = std::min(kTangentBlocks, m.n_blocks - b0);
+    for (int s = 0; s < slots; ++s) {
+      const int bad = force_block(m, st, b0 + s);
       if (bad >= 0) return bad;
     }
-    for (int l = 0; l < count; ++l) element_columns(m, st, e0 + l, l, kind);
-    rank_update(st.Kp, st.Zc, st.Wc, 4 * count);
+    for (int s = 0; s < slots; ++s) block_columns(m, st, b0 + s, s, kind);
+    lane_update(st, m.padded_modes, slots);
   }
-  ++st.stats.tangent_evaluations;
-  st.f_int = st.fp.head(m.modes);
-  st.K = m.K_const + st.Kp.topLeftCorner(m.modes, m.modes);
+  finish_forces(m, st);
+  finish_tangent(m, st);
   return -1;
 }
 
 double element_det(const ReducedModel& m, const VecX& q, int e) {
   VecX qp = VecX::Zero(m.padded_modes);
   qp.head(m.modes) = q;
-  const Vec9 f = element_strain(m, e, qp);
-  return (Mat3::Identity() + Eigen::Map<const Mat3>(f.data())).determinant();
+  Lane f[9];
+  block_strain(m, e / 4, qp, f);
+  Mat3 F;
+  for (int k = 0; k < 9; ++k) F(k % 3, k / 3) = f[k][e % 4];
+  return (Mat3::Identity() + F).determinant();
 }
 
 }  // namespace fem::reduced_passes

@@ -40,13 +40,10 @@ def test_internal_forces_match_an_svd_polar_reference(reduced, command_mm):
     assert np.linalg.norm(f - ref) <= 1e-9 * np.linalg.norm(ref)
 
 
-@pytest.mark.parametrize("remainder", [1, 2, 3])
-def test_an_element_count_that_is_not_a_multiple_of_four(reduced, remainder):
-    """The last block of four lanes is partly empty: its padding must add nothing."""
-    basis = reduced.basis
-    n_elements = 4 * (reduced.n_sampled_elements // 4 - 1) + remainder
+def sub_model(basis, n_elements: int) -> _fem.ReducedModel:
+    """The core model of the basis's first `n_elements` sampled elements."""
     keep = slice(0, n_elements)
-    small = reduced_core(
+    return reduced_core(
         replace(
             basis,
             element_maps=np.asarray(basis.element_maps)[keep],
@@ -54,14 +51,53 @@ def test_an_element_count_that_is_not_a_multiple_of_four(reduced, remainder):
             elements=np.asarray(basis.elements)[keep],
         )
     )
+
+
+@pytest.mark.parametrize("remainder", [1, 2, 3])
+def test_an_element_count_that_is_not_a_multiple_of_four(reduced, remainder):
+    """The last block of four lanes is partly empty: its padding must add nothing."""
+    basis = reduced.basis
+    n_elements = 4 * (reduced.n_sampled_elements // 4 - 1) + remainder
+    small = sub_model(basis, n_elements)
     state = _fem.ReducedState(small)
     assert small.n_elements % 4 == remainder
     state.set_cable_force(np.array([0.3, 0.0, 0.0, 0.0]))
     q = np.array(state.q)
     assert np.linalg.norm(q) > 0
     f = np.array(state.internal_forces)
-    ref = reference_forces(basis, q, keep)
+    ref = reference_forces(basis, q, slice(0, n_elements))
     assert np.linalg.norm(f - ref) <= 1e-9 * np.linalg.norm(ref)
+    assert np.allclose(state.internal_forces_at(q), f, rtol=0, atol=1e-12 * np.abs(f).max())
+
+
+@pytest.mark.parametrize("remainder", [0, 1, 3])
+def test_the_tangent_is_the_derivative_of_the_forces(reduced, remainder):
+    """K of the tangent pass (every block of four lanes, the partial last one) against central
+    differences of the force pass, at a deformed equilibrium."""
+    basis = reduced.basis
+    n_elements = 4 * (reduced.n_sampled_elements // 4 - 1) + remainder
+    state = _fem.ReducedState(sub_model(basis, n_elements))
+    state.tangent_reuse = 0.0  # K at the converged state itself
+    state.set_cable_force(np.array([0.6, 0.0, 0.4, 0.1]))
+    q = np.array(state.q)
+    K, q_k = state.tangent_stiffness
+    assert np.array_equal(q_k, q)
+    assert np.allclose(K, K.T, rtol=0, atol=0)
+    h = 1e-6 * np.linalg.norm(q)
+
+    def central_differences(st: _fem.ReducedState) -> np.ndarray:
+        fd = np.empty_like(K)
+        for i in range(len(q)):
+            step = np.zeros_like(q)
+            step[i] = h
+            fd[:, i] = (st.internal_forces_at(q + step) - st.internal_forces_at(q - step)) / (2 * h)
+        return fd
+
+    error = np.linalg.norm(K - central_differences(state)) / np.linalg.norm(K)
+    assert error <= 1e-8, error
+    # The bound is sharp enough to see one element fewer (the last one, in the partial block).
+    fewer = _fem.ReducedState(sub_model(basis, n_elements - 1))
+    assert np.linalg.norm(K - central_differences(fewer)) > 1e-5 * np.linalg.norm(K)
 
 
 def test_the_reused_factor_follows_the_tensions(reduced):
