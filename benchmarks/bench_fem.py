@@ -63,9 +63,9 @@ from softservo.cli.bench_reduced import compare
 from softservo.cli.bench_reduced_load import ReducedSource, load_reduced_model
 from softservo.cli.bench_reduced_table import print_comparison
 from softservo.cli.bench_steps import exact_jacobian_step
+from softservo.cli.reduce import modes_arg
 from softservo.reduction import load_basis, scene_fingerprint
 from softservo.reduction.basis_file import FORMAT as BASIS_FORMAT
-from softservo.reduction.build import DEFAULT_MODES
 from softservo.reduction.fingerprint import mismatches
 
 # The step, the command circle, the policies (a policy whose setting this build does not
@@ -492,7 +492,12 @@ def main(argv: list[str] | None = None) -> int:
         help="samples of a reduced model built in the run (0: never build one; default "
         f"{REDUCE_SAMPLES})",
     )
-    parser.add_argument("--reduce-modes", type=int, default=DEFAULT_MODES)
+    parser.add_argument(
+        "--reduce-modes",
+        type=modes_arg,
+        default=None,
+        help="modes of a reduced model built in the run (default auto, as softservo reduce)",
+    )
     parser.add_argument("--held-out", type=int, default=8, help="held-out workspace commands")
     parser.add_argument(
         "--no-memory", action="store_true", help="no resident-set children (core sizes only)"
@@ -533,8 +538,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--bases, --rom-cache and --reduce-samples need --reduced")
     if args.reduce_samples is not None and args.reduce_samples < 2 and args.reduce_samples != 0:
         parser.error("--reduce-samples must be >= 2 (or 0: never build a reduced model)")
-    if args.reduce_modes < 1 or args.held_out < 0:
-        parser.error("--reduce-modes must be >= 1, --held-out >= 0")
+    if args.held_out < 0:
+        parser.error("--held-out must be >= 0")
     unknown = [k for k in keys if k not in MESHES] + [
         p for p in args.policy_list if p not in POLICIES
     ]

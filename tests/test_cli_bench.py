@@ -273,6 +273,26 @@ def test_reduced_table(reduced_summary):
         assert item in text, item
 
 
+def test_a_reduced_model_built_by_bench_takes_the_modes_reduce_takes():
+    """``--reduce-modes`` defaults to auto, as ``softservo reduce --modes`` does; N fixes it."""
+    import argparse
+
+    from softservo.cli.bench_reduced_main import add_reduced_arguments, reduced_source
+    from softservo.reduction import ReduceOptions
+
+    parser = argparse.ArgumentParser()
+    add_reduced_arguments(parser)
+    scene = softservo.find_scene("diamond")
+    auto = reduced_source(parser.parse_args(["--reduce-samples", "8"]), scene)
+    assert auto.modes is None and ReduceOptions().modes is None
+    assert reduced_source(parser.parse_args(["--reduce-samples", "8", "--reduce-modes", "12"]),
+                          scene).modes == 12  # fmt: skip
+    assert reduced_source(parser.parse_args(["--reduce-samples", "8", "--reduce-modes", "auto"]),
+                          scene).modes is None  # fmt: skip
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--reduce-modes", "0"])
+
+
 def test_reduced_built_in_the_run_is_timed(capsys):
     argv = ["bench", "--json", "--reduce-samples", "4", "--reduce-modes", "4", "--steps", "2",
             "--warmup", "0", "--held-out", "0", "--no-memory"]  # fmt: skip

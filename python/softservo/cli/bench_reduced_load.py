@@ -24,7 +24,7 @@ from softservo.reduction import (
     load_reduced,
     reduce_scene,
 )
-from softservo.reduction.build import DEFAULT_ECSW_TOL, DEFAULT_MODES
+from softservo.reduction.build import DEFAULT_ECSW_TOL
 
 
 @dataclass(frozen=True)
@@ -37,13 +37,16 @@ class ReducedSource:
         A ``.npz`` written by ``softservo reduce`` (checked against the scene).
     samples : int or None
         Build the reduction in this run with this many workspace samples (timed).
-    modes, ecsw_tol : int, float
-        Settings of a reduction built in the run.
+    modes : int or None
+        Modes of a reduction built in the run; None (default): chosen as ``softservo reduce
+        --modes auto`` chooses them (`ReduceOptions`).
+    ecsw_tol : float
+        ECSW tolerance of a reduction built in the run.
     """
 
     file: Path | None = None
     samples: int | None = None
-    modes: int = DEFAULT_MODES
+    modes: int | None = None
     ecsw_tol: float = DEFAULT_ECSW_TOL
 
     def __post_init__(self) -> None:

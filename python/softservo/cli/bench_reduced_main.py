@@ -24,7 +24,7 @@ from softservo.cli.bench_reduced_load import ReducedSource, load_reduced_model
 from softservo.cli.bench_reduced_table import print_comparison
 from softservo.cli.bench_steps import exact_jacobian_step
 from softservo.cli.common import CliError, non_negative_int, positive_int, print_json
-from softservo.reduction.build import DEFAULT_MODES
+from softservo.cli.reduce import modes_arg
 
 DEFAULT_HELD_OUT = 8  # workspace commands of the reduced model's accuracy check
 FROM_SCENE = "<scene>"  # --reduced without a value: the scene's [reduction] file
@@ -56,10 +56,11 @@ def add_reduced_arguments(parser: argparse.ArgumentParser) -> None:
     )
     reduced.add_argument(
         "--reduce-modes",
-        type=positive_int,
-        default=DEFAULT_MODES,
-        metavar="N",
-        help=f"modes of a reduced model built in this run (default {DEFAULT_MODES})",
+        type=modes_arg,
+        default=None,
+        metavar="N|auto",
+        help="modes of a reduced model built in this run; auto (default): chosen as softservo "
+        "reduce --modes auto chooses them",
     )
     reduced.add_argument(
         "--held-out",
