@@ -10,7 +10,8 @@ import pytest
 import softservo
 from softservo import SceneError
 from softservo.cli import main
-from softservo.reduction import load_basis, reduce_scene
+from softservo.reduction import load_basis, load_reduced, reduce_scene
+from softservo.reduction.local_robot import LocalReducedRobot
 
 
 def test_reduce_writes_a_model_and_reports_its_cost(tmp_path, capsys):
@@ -62,12 +63,28 @@ def test_reduce_tells_the_scene_table_to_add(tmp_path, capsys):
     assert f'[reduction] file = "{out}"' in capsys.readouterr().out.replace("\n", "")
 
 
+def test_regions_write_local_bases_the_scene_loads(tmp_path, capsys):
+    out = tmp_path / "local.npz"
+    args = ["reduce", "diamond", "--out", str(out), "--samples", "8", "--modes", "6"]
+    assert main([*args, "--regions", "2", "--quiet", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["regions"] == 2 and info["modes"] == [6, 6] and info["samples"] == 8
+    robot = load_reduced(softservo.find_scene("diamond"), out)
+    assert isinstance(robot, LocalReducedRobot) and robot.regions == 2
+    with pytest.raises(SceneError, match="a set of local bases"):
+        load_basis(out)
+    with pytest.raises(SystemExit):
+        main([*args, "--regions", "2", "--hysteresis", "-1"])
+    assert "--hysteresis: expected a number >= 0, got '-1'" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
         (["--out", "x.txt"], "--out must name a .npz file"),
         (["--out", "/no/such/dir/x.npz"], "folder /no/such/dir does not exist"),
         (["--out", "x.npz", "--samples", "1"], "--samples must be >= 2"),
+        (["--out", "x.npz", "--samples", "8", "--regions", "9"], "--regions 9 is more than"),
     ],
 )
 def test_bad_options_are_named(extra, message, capsys):

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import numpy as np
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
@@ -16,6 +17,7 @@ from rich.table import Table
 import softservo
 from softservo.cli.common import (
     CliError,
+    from_options,
     non_negative_int,
     positive_float,
     positive_int,
@@ -29,6 +31,19 @@ from softservo.reduction.build import (
     ReduceOptions,
     reduce_scene,
 )
+from softservo.reduction.local_build import DEFAULT_HYSTERESIS, LocalOptions, reduce_scene_local
+from softservo.reduction.local_file import LocalBasis
+
+
+def non_negative_float(text: str) -> float:
+    """A finite number >= 0 (an argparse type)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
+    if not (np.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return value
 
 
 def modes_arg(text: str) -> int | None:
@@ -81,6 +96,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="TOL",
         help=f"relative Jacobian error --modes auto aims at (default {DEFAULT_J_TOL:g})",
     )
+    parser.add_argument(
+        "--regions",
+        type=positive_int,
+        default=1,
+        metavar="K",
+        help="local bases: split the command box into K regions, one basis each, switched "
+        "online (default 1: one basis)",
+    )
+    parser.add_argument(
+        "--region-samples",
+        type=non_negative_int,
+        default=0,
+        metavar="N",
+        help="with --regions: training samples per region (default 0: twice samples / K)",
+    )
+    parser.add_argument(
+        "--hysteresis",
+        type=non_negative_float,
+        default=DEFAULT_HYSTERESIS,
+        help="with --regions: keep the current region while its centre is at most this much "
+        f"(fraction of the cables' ranges) farther than the nearest (default {DEFAULT_HYSTERESIS})",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the sampled commands")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
@@ -120,6 +157,10 @@ def main(args: argparse.Namespace) -> int:
         seed=args.seed,
         j_tol=args.j_tol,
     )
+    if args.regions > args.samples:
+        raise CliError(f"--regions {args.regions} is more than the --samples {args.samples}")
+    with from_options():
+        local_options = LocalOptions(args.regions, args.region_samples, args.hysteresis)
     console = Console(stderr=True)
     with Progress(
         TextColumn("{task.description}"),
@@ -136,7 +177,12 @@ def main(args: argparse.Namespace) -> int:
                 tasks[stage] = progress.add_task(stage, total=total)
             progress.update(tasks[stage], completed=done)
 
-        basis = reduce_scene(scene, options, report)
+        if args.regions > 1:
+            local = reduce_scene_local(scene, options, local_options, report)
+        else:
+            basis = reduce_scene(scene, options, report)
+    if args.regions > 1:
+        return print_local(local, out, scene.name, args.json)
     path = basis.save(out)
     info = dict(basis.info, file=str(path), scene=scene.name, n_elements=basis.n_elements_full)
     if args.json:
@@ -158,6 +204,42 @@ def main(args: argparse.Namespace) -> int:
     for row in rows:
         table.add_row(*row)
     Console().print(table)
+    print_scene_hint(path)
+    return 0
+
+
+def print_scene_hint(path: Path) -> None:
+    """What to add to the scene file."""
     # markup off: rich would take "[reduction]" (and brackets in the path) for a style tag
     Console().print(f'Add to the scene file:  [reduction] file = "{path}"', markup=False)
+
+
+def print_local(local: LocalBasis, out: Path, scene: str, as_json: bool) -> int:
+    """Save a set of local bases and print one row per region."""
+    path = local.save(out)
+    info = dict(local.info, file=str(path), scene=scene, regions=local.regions)
+    if as_json:
+        print_json(info)
+        return 0
+    table = Table(title=f"Local reduced bases of {scene} -> {path}")
+    for col in ("region", "centre (mm)", "samples", "modes", "ECSW elements", "training J max"):
+        table.add_column(col, justify="right")
+    for k, part in enumerate(local.parts):
+        check = part.info.get("training_j_error")
+        j_max = check["j_max"][check["ranks"].index(part.modes)] if check else None
+        table.add_row(
+            str(k),
+            ", ".join(f"{1e3 * c:.1f}" for c in local.centres[k]),
+            str(info["region_samples"][k]),
+            str(part.modes),
+            str(len(part.elements)),
+            "-" if j_max is None else f"{100 * j_max:.2f}%",
+        )
+    Console().print(table)
+    Console().print(
+        f"{info['samples']} samples ({info['samples_failed']} failed), sampling "
+        f"{info['sample_seconds']:.1f} s, bases {info['build_seconds']:.1f} s",
+        markup=False,
+    )
+    print_scene_hint(path)
     return 0

@@ -19,6 +19,8 @@ from softservo.reduction.fingerprint import PARTS, mismatches
 from softservo.toml_check import SceneError
 
 FORMAT = "softservo-reduced-1"
+#: A set of local bases, one per region of the command box (`local_file`).
+LOCAL_FORMAT = "softservo-reduced-local-1"
 
 
 @dataclass
@@ -51,9 +53,13 @@ class ReducedBasis:
 
     def save(self, path: str | Path) -> Path:
         """Write the file (``.npz`` appended if missing)."""
-        path = Path(path)
-        if path.suffix != ".npz":
-            path = path.with_name(path.name + ".npz")
+        path = npz_path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(path, **self.arrays())
+        return path
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The file's arrays (plain arrays; `basis_from_arrays` reads them back)."""
         cab = self.cables
         arrays = {
             "format": np.array(FORMAT),
@@ -90,9 +96,32 @@ class ReducedBasis:
             "effector_map": self.effector_map,
             "train_commands": self.train_commands,
         }
-        path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez(path, **arrays)
-        return path
+        return arrays
+
+
+def npz_path(path: str | Path) -> Path:
+    """`path` with ``.npz`` appended if it has another suffix (what `numpy.savez` writes)."""
+    path = Path(path)
+    return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
+
+
+def read_arrays(path: str | Path) -> dict[str, np.ndarray]:
+    """Every array of an ``.npz`` file (no pickle).
+
+    Raises
+    ------
+    SceneError
+        If the file is missing or not an ``.npz`` archive (the message names it).
+    """
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except FileNotFoundError:
+        raise SceneError(
+            f"reduced model file {path} does not exist (build it with softservo reduce)"
+        ) from None
+    except (OSError, ValueError, zipfile.BadZipFile) as err:
+        raise SceneError(f"{path}: not a reduced model file ({err})") from None
 
 
 def load_basis(path: str | Path) -> ReducedBasis:
@@ -104,17 +133,37 @@ def load_basis(path: str | Path) -> ReducedBasis:
         If the file is missing or not a softservo reduced model (the message names it).
     """
     path = Path(path)
+    arrays = read_arrays(path)
+    if str(arrays.get("format", "")) != FORMAT:
+        hint = " (a set of local bases: load it with load_reduced)" if is_local(arrays) else ""
+        raise SceneError(
+            f"{path}: not a softservo reduced model (format {FORMAT!r} expected){hint}"
+        )
+    return basis_from_arrays(arrays, path)
+
+
+def is_local(arrays: dict[str, np.ndarray]) -> bool:
+    """Whether the arrays are a set of local bases (`local_file`)."""
+    return str(arrays.get("format", "")) == LOCAL_FORMAT
+
+
+def is_local_file(path: str | Path) -> bool:
+    """Whether `path` is a readable set of local bases (False for anything else)."""
     try:
         with np.load(path, allow_pickle=False) as data:
-            arrays = {k: data[k] for k in data.files}
-    except FileNotFoundError:
-        raise SceneError(
-            f"reduced model file {path} does not exist (build it with softservo reduce)"
-        ) from None
-    except (OSError, ValueError, zipfile.BadZipFile) as err:
-        raise SceneError(f"{path}: not a reduced model file ({err})") from None
-    if str(arrays.get("format", "")) != FORMAT:
-        raise SceneError(f"{path}: not a softservo reduced model (format {FORMAT!r} expected)")
+            return "format" in data.files and str(data["format"]) == LOCAL_FORMAT
+    except (OSError, ValueError, zipfile.BadZipFile):
+        return False
+
+
+def basis_from_arrays(arrays: dict[str, np.ndarray], path: Path) -> ReducedBasis:
+    """The `ReducedBasis` of a file's arrays (`ReducedBasis.arrays`).
+
+    Raises
+    ------
+    SceneError
+        If an array or a field is missing (the message names the file).
+    """
     try:
         meta = json.loads(str(arrays["meta"]))
         cables = []

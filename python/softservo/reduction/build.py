@@ -79,29 +79,40 @@ class ReduceOptions:
             raise ValueError(f"--j-tol must be > 0, got {self.j_tol}")
 
 
-def pod_basis(snap: Snapshots, modes: int) -> tuple[np.ndarray, np.ndarray]:
+def pod_basis(
+    snap: Snapshots, modes: int, leading: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Orthonormal basis (n_free, modes) of the displacements and the static responses.
 
     The two sets are scaled to the same total energy (unit Frobenius norm) before the SVD, so
     that the local responses under the cable attachments count as much as the global shapes.
+    With `leading` (orthonormal columns, e.g. a global basis that local bases share), the basis
+    is those columns and then the leading left singular vectors of what they leave of the data.
 
     Returns
     -------
     basis : numpy.ndarray
         (n_free, modes), orthonormal columns.
     energy : numpy.ndarray
-        Squared singular values, normalised to sum to 1.
+        Share of the data's squared norm each column holds (the squared singular values,
+        normalised to sum to 1, without `leading`).
     """
     u = snap.displacements.T
     y = snap.responses.reshape(-1, snap.responses.shape[-1]).T
     data = np.hstack([u / np.linalg.norm(u), y / np.linalg.norm(y)])
-    left, sv, _ = np.linalg.svd(data, full_matrices=False)
-    if modes > left.shape[1]:
+    total = float(np.sum(data**2))
+    first = np.zeros((data.shape[0], 0)) if leading is None else leading
+    if first.shape[1] > modes:
+        raise ValueError(f"--modes {modes} is fewer than the {first.shape[1]} shared modes")
+    kept = first.T @ data
+    left, sv, _ = np.linalg.svd(data - first @ kept, full_matrices=False)
+    if modes > first.shape[1] + left.shape[1]:
         raise ValueError(
             f"--modes {modes} is more than the {left.shape[1]} snapshots hold; sample more"
         )
-    energy = sv**2 / np.sum(sv**2)
-    return np.ascontiguousarray(left[:, :modes]), energy
+    energy = np.concatenate([np.sum(kept**2, axis=1), sv**2]) / total
+    basis = np.hstack([first, left[:, : modes - first.shape[1]]])
+    return np.ascontiguousarray(basis), energy
 
 
 def compliance_check(
@@ -252,15 +263,21 @@ def build_from_snapshots(
     options: ReduceOptions,
     progress: Progress | None = None,
     started: float | None = None,
+    leading: np.ndarray | None = None,
 ) -> ReducedBasis:
-    """The POD basis and ECSW elements of sampled snapshots (the second half of `reduce_scene`)."""
+    """The POD basis and ECSW elements of sampled snapshots (the second half of `reduce_scene`).
+
+    `leading`: orthonormal columns the basis starts with (`pod_basis`; the shared modes of
+    local bases).
+    """
     t0 = time.perf_counter() if started is None else started
     t_sample = time.perf_counter() - t0
     model = robot.model
     mesh = scene.load_mesh()
     columns = snap.displacements.shape[0] * (1 + snap.responses.shape[1])
+    columns += 0 if leading is None else leading.shape[1]
     asked = options.modes if options.modes is not None else min(options.max_modes, columns)
-    basis, energy = pod_basis(snap, asked)
+    basis, energy = pod_basis(snap, asked, leading)
     t_check = time.perf_counter()
     check = compliance_check(robot, snap, basis, options, progress)
     t_check = time.perf_counter() - t_check

@@ -1,0 +1,32 @@
+"""`load_reduced`: the robot of a ``[reduction]`` file, one basis or a set of local bases."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from softservo.reduction import robot
+from softservo.reduction.basis_file import is_local_file
+from softservo.reduction.local_robot import LocalReducedRobot, load_local_reduced
+from softservo.reduction.robot import ReducedRobot
+from softservo.scene import Scene
+from softservo.toml_check import SceneError
+
+
+def load_reduced(scene: Scene, path: str | Path | None = None) -> ReducedRobot | LocalReducedRobot:
+    """The reduced robot of a scene from its ``[reduction] file`` (or `path`).
+
+    A `ReducedRobot` for a file of ``softservo reduce``, a `LocalReducedRobot` for a set of
+    local bases (``softservo reduce --regions K``).
+
+    Raises
+    ------
+    SceneError
+        If the file is missing or unreadable, or was built for another mesh, material, set
+        of fixed nodes, gravity, cables or effectors.
+    """
+    file = Path(path) if path is not None else scene.reduction_file
+    if file is None:
+        raise SceneError(f"{scene.path}: no [reduction] file given")
+    if is_local_file(file):
+        return load_local_reduced(scene, file, str(scene.path or scene.name))
+    return robot.load_reduced(scene, file)

@@ -1,0 +1,116 @@
+"""A set of local reduced bases in one ``.npz`` file: one `ReducedBasis` per command region.
+
+The file holds the region centres and scale (`regions`), the hysteresis of the online choice,
+and every region's basis with its own sampled elements (the arrays of `ReducedBasis.arrays`,
+each name prefixed ``r<k>_``). Every region carries the fingerprint of the model it was built
+for, so a stale set is refused as a single basis is (`check_local_fingerprint`).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from softservo.reduction.basis_file import (
+    LOCAL_FORMAT,
+    ReducedBasis,
+    basis_from_arrays,
+    check_fingerprint,
+    is_local,
+    npz_path,
+    read_arrays,
+)
+from softservo.reduction.regions import choose_region
+from softservo.toml_check import SceneError
+
+
+@dataclass
+class LocalBasis:
+    """Local reduced bases of one scene, one per region of the command box."""
+
+    parts: list[ReducedBasis]
+    centres: np.ndarray  # (k, n_a) m, region centres in commands
+    scale: np.ndarray  # (n_a,) m, each cable's limit (the distance's units)
+    hysteresis: float  # scaled units (`regions.choose_region`)
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if len(self.parts) != len(self.centres) or not self.parts:
+            raise ValueError(f"{len(self.parts)} bases for {len(self.centres)} region centres")
+
+    @property
+    def regions(self) -> int:
+        """Number of regions (bases)."""
+        return len(self.parts)
+
+    def region_of(self, command: np.ndarray, current: int | None = None) -> int:
+        """The region that solves `command` (`regions.choose_region`)."""
+        return choose_region(command, self.centres, self.scale, current, self.hysteresis)
+
+    def save(self, path: str | Path) -> Path:
+        """Write the file (``.npz`` appended if missing)."""
+        path = npz_path(path)
+        arrays: dict[str, np.ndarray] = {
+            "format": np.array(LOCAL_FORMAT),
+            "meta": np.array(
+                json.dumps({"regions": self.regions, "hysteresis": self.hysteresis, **self.info})
+            ),
+            "centres": self.centres,
+            "scale": self.scale,
+        }
+        for k, part in enumerate(self.parts):
+            arrays.update({f"r{k}_{name}": a for name, a in part.arrays().items()})
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(path, **arrays)
+        return path
+
+
+def load_local(path: str | Path) -> LocalBasis:
+    """Read a set of local bases.
+
+    Raises
+    ------
+    SceneError
+        If the file is missing, unreadable, not a set of local bases, or incomplete.
+    """
+    path = Path(path)
+    arrays = read_arrays(path)
+    if not is_local(arrays):
+        raise SceneError(f"{path}: not a set of local reduced bases ({LOCAL_FORMAT!r} expected)")
+    return local_from_arrays(arrays, path)
+
+
+def local_from_arrays(arrays: dict[str, np.ndarray], path: Path) -> LocalBasis:
+    """The `LocalBasis` of a file's arrays (raises SceneError naming the file if incomplete)."""
+    try:
+        meta = json.loads(str(arrays["meta"]))
+        n = int(meta.pop("regions"))
+        hysteresis = float(meta.pop("hysteresis"))
+        parts = []
+        for k in range(n):
+            prefix = f"r{k}_"
+            sub = {name[len(prefix) :]: a for name, a in arrays.items() if name.startswith(prefix)}
+            if not sub:
+                raise KeyError(f"region {k}")
+            parts.append(basis_from_arrays(sub, path))
+        return LocalBasis(
+            parts=parts,
+            centres=arrays["centres"],
+            scale=arrays["scale"],
+            hysteresis=hysteresis,
+            info=meta,
+        )
+    except (KeyError, TypeError, ValueError) as err:
+        raise SceneError(f"{path}: incomplete set of local reduced bases ({err})") from None
+
+
+def check_local_fingerprint(
+    local: LocalBasis, expected: dict[str, str], path: Path, scene: str
+) -> None:
+    """Refuse a set any of whose bases was built for another model (`check_fingerprint`)."""
+    for part in local.parts:
+        check_fingerprint(part, expected, path, scene)

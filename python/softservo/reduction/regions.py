@@ -1,0 +1,99 @@
+"""Regions of the command box for local reduced bases: centres, training members, the choice.
+
+A set of local bases (`local_file`) splits the box [0, max_displacement] of the cables into
+regions around centres (k-means of the training commands, in commands scaled by each cable's
+limit). Each region's basis is trained on the samples of its own cell and on the nearest
+others (so neighbouring regions overlap), and the online model solves a command in the region
+of the nearest centre, keeping its current region while that is at most `hysteresis` (scaled
+units) farther than the nearest: a path that wanders along a boundary does not switch back and
+forth at every step. docs/reduction.md, "Local bases", says why and what it measured.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Lloyd iterations of the k-means of the training commands (they settle in far fewer).
+KMEANS_ITERATIONS = 50
+
+
+def scaled(commands: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """Commands divided by each cable's limit (the box becomes the unit cube)."""
+    return np.asarray(commands, dtype=np.float64) / scale
+
+
+def region_centres(commands: np.ndarray, scale: np.ndarray, k: int) -> np.ndarray:
+    """`k` centres of the training commands (m): deterministic k-means in scaled commands.
+
+    Initialised by farthest points from the first command (the zero command of the sampling),
+    then Lloyd iterations; a centre that loses every command keeps its place.
+
+    Raises
+    ------
+    ValueError
+        If `k` is below 1 or above the number of distinct commands.
+    """
+    x = scaled(commands, scale)
+    distinct = len(np.unique(x.round(12), axis=0))
+    if not 1 <= k <= distinct:
+        raise ValueError(f"--regions must lie in [1, {distinct}] (the distinct samples), got {k}")
+    picks = [0]
+    gap = np.linalg.norm(x - x[0], axis=1)
+    while len(picks) < k:
+        picks.append(int(np.argmax(gap)))
+        gap = np.minimum(gap, np.linalg.norm(x - x[picks[-1]], axis=1))
+    centres = x[picks].copy()
+    for _ in range(KMEANS_ITERATIONS):
+        owner = nearest(x, centres)
+        moved = centres.copy()
+        for c in range(k):
+            if np.any(owner == c):
+                moved[c] = x[owner == c].mean(axis=0)
+        if np.allclose(moved, centres, rtol=0, atol=1e-12):
+            break
+        centres = moved
+    return centres * scale
+
+
+def nearest(x: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """Index of the nearest centre of each row of `x` (both in the same units)."""
+    return np.argmin(np.linalg.norm(x[:, None, :] - centres[None, :, :], axis=2), axis=1)
+
+
+def region_members(
+    commands: np.ndarray, centres: np.ndarray, scale: np.ndarray, per_region: int
+) -> list[np.ndarray]:
+    """Training samples of each region: its own cell and the `per_region` nearest to its centre.
+
+    Returns
+    -------
+    list of numpy.ndarray
+        Sorted sample indices per region (every sample is in at least one).
+    """
+    x, c = scaled(commands, scale), scaled(centres, scale)
+    owner = nearest(x, c)
+    out = []
+    for k in range(len(c)):
+        dist = np.linalg.norm(x - c[k], axis=1)
+        near = np.argsort(dist, kind="stable")[: min(per_region, len(x))]
+        out.append(np.union1d(near, np.flatnonzero(owner == k)))
+    return out
+
+
+def choose_region(
+    command: np.ndarray,
+    centres: np.ndarray,
+    scale: np.ndarray,
+    current: int | None = None,
+    hysteresis: float = 0.0,
+) -> int:
+    """The region that solves `command`: the nearest centre's, or `current` while it is close.
+
+    `current` is kept while its centre is at most `hysteresis` (scaled units: a fraction of the
+    cables' ranges) farther from the command than the nearest centre.
+    """
+    dist = np.linalg.norm(scaled(centres, scale) - scaled(command, scale), axis=1)
+    best = int(np.argmin(dist))
+    if current is not None and dist[current] <= dist[best] + hysteresis:
+        return int(current)
+    return best
