@@ -109,10 +109,14 @@ def test_finger_tracks_a_path_in_closed_and_switched_loop(tmp_path, controller):
         trajectory=TrajectorySpec(radius=0.003, period_steps=40, kind="line", approach_steps=5),
         settle_steps=20,
     )
-    result = run_experiment(spec, "finger", tmp_path / controller, progress=False, plots=False)
+    result = run_experiment(spec, "finger", tmp_path / controller, progress=False, plots=True)
     s = result.summary
     assert not result.error and s["circle"]["axes"] == [1]
     assert s["mean_error_mm"] < (1.0 if controller == "closed-loop" else 2.5)
+    # One servoed coordinate: its figures draw y over time (they used to fail on x and z).
+    names = {p.name for p in result.figures}
+    assert {"trajectory_3d.png", "inputs.png", "errors.png"} <= names
+    assert ("switched.png" in names) == (controller == "switched")
 
 
 @pytest.mark.parametrize(

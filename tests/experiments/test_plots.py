@@ -10,13 +10,15 @@ from softservo.experiments import RunLog
 from softservo.plots import write_run_figures
 from softservo.plots.common import lost_intervals
 
+METADATA = {"controller": "switched", "scene": "test", "loss": "20:35", "cable_names": list("nwse")}
 
-def synthetic_log(n=60):
+
+def synthetic_lines(n=60):
     k = np.arange(n)
     desired = np.stack([0.015 * np.cos(k / 10), 0.015 * np.sin(k / 10), 0.12 + 0 * k], 1)
     truth = desired + 2e-4
     valid = (k < 20) | (k >= 35)
-    lines = [
+    return [
         {
             "step": int(i),
             "time": 0.05 * i,
@@ -35,16 +37,10 @@ def synthetic_log(n=60):
         }
         for i in k
     ]
-    return RunLog.from_lines(
-        lines,
-        {
-            "controller": "switched",
-            "scene": "test",
-            "loss": "20:35",
-            "cable_names": ["n", "w", "s", "e"],
-        },
-        Path("."),
-    )
+
+
+def synthetic_log(n=60):
+    return RunLog.from_lines(synthetic_lines(n), METADATA, Path("."))
 
 
 def test_run_figures_are_pngs_and_leave_pyplot_alone(tmp_path):
@@ -77,3 +73,18 @@ def test_lost_intervals_from_validity():
     log = synthetic_log()
     assert lost_intervals(log.step, log.valid) == [(20, 35)]
     assert lost_intervals(np.arange(3), np.array([True, False, False])) == [(1, 3)]
+
+
+def test_a_run_that_servos_one_coordinate_gets_its_figures(tmp_path):
+    """An under-actuated run (the Finger's tip y) logs one coordinate: drawn over time."""
+    keys = ("desired", "truth", "measured", "model_effector")
+    lines = [{**line, **{key: line[key][1:2] for key in keys}} for line in synthetic_lines()]
+    log = RunLog.from_lines(lines, {**METADATA, "trajectory": {"axes": [1]}}, Path("."))
+    paths = write_run_figures(log, tmp_path)
+    assert [p.name for p in paths] == [
+        "trajectory_3d.png",
+        "inputs.png",
+        "errors.png",
+        "switched.png",
+    ]
+    assert all(p.read_bytes().startswith(b"\x89PNG") for p in paths)

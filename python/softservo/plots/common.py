@@ -7,7 +7,9 @@ open.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -59,6 +61,24 @@ def shade_loss(ax: Axes, intervals: list[tuple[int, int]], label: bool = True) -
     """Grey bands over the steps without markers."""
     for i, (a, b) in enumerate(intervals):
         ax.axvspan(a, b, color="0.85", zorder=0, label="markers lost" if label and i == 0 else None)
+
+
+def coordinate_names(metadata: Mapping[str, Any], n: int) -> list[str]:
+    """Names of the ``n`` logged effector coordinates: x, y, z, or the run's servoed ``axes``.
+
+    Examples
+    --------
+    >>> coordinate_names({}, 3)
+    ['x', 'y', 'z']
+    >>> coordinate_names({"trajectory": {"axes": [1]}}, 1)
+    ['y']
+    >>> coordinate_names({"trajectory": {"axes": [0, 2, 3, 5]}}, 4)  # two effectors
+    ['x', 'z', 'x₂', 'z₂']
+    """
+    axes = (metadata.get("trajectory") or {}).get("axes") or []
+    if len(axes) != n:
+        axes = list(range(n))
+    return [("xyz"[i % 3] + ("" if i < 3 else "₂₃₄₅₆₇₈₉"[i // 3 - 1])) for i in axes]
 
 
 def title_of(metadata: dict) -> str:

@@ -4,8 +4,8 @@
   seen from above;
 - `plot_inputs` (Fig. 5): robot and model cable displacements δ_a, δ_a^s over time, and the
   cable tensions;
-- `plot_switched` (Fig. 6): x, y, z of desired, robot and model over time with the loss
-  intervals shaded;
+- `plot_switched` (Fig. 6): x, y, z (or the servoed coordinates) of desired, robot and
+  model over time with the loss intervals shaded;
 - `plot_errors` (Fig. 7): robot-vs-desired and model-vs-robot error over time.
 """
 
@@ -20,6 +20,7 @@ from softservo.plots.common import (
     CABLE_COLOURS,
     COLOURS,
     MM,
+    coordinate_names,
     lost_intervals,
     new_figure,
     save,
@@ -30,7 +31,13 @@ from softservo.plots.data import RunSeries
 
 
 def plot_trajectories(log: RunSeries, path: Path) -> Path:
-    """Fig. 4: the effector paths (mm) in 3-D and from above."""
+    """Fig. 4: the effector paths (mm) in 3-D and from above.
+
+    A run that servos fewer than three coordinates (``axes``, an under-actuated robot) logs
+    only those: they are drawn over time instead, as `plot_switched` draws them.
+    """
+    if log["desired"].shape[1] != 3:
+        return _coordinates_over_time(log, path, "servoed coordinates over time")
     fig = new_figure(12, 5.2)
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
     ax2 = fig.add_subplot(1, 2, 2)
@@ -99,38 +106,37 @@ def plot_inputs(log: RunSeries, path: Path, cable_names: list[str] | None = None
 
 
 def plot_switched(log: RunSeries, path: Path) -> Path:
-    """Fig. 6: x, y, z of desired, robot and model over time, loss intervals shaded."""
-    fig = new_figure(11, 7.5)
-    axes = fig.subplots(3, 1, sharex=True)
+    """Fig. 6: each servoed coordinate of desired, robot and model over time, losses shaded."""
+    return _coordinates_over_time(
+        log, path, "effector over time (red: markers lost, green: regained)"
+    )
+
+
+def _coordinates_over_time(log: RunSeries, path: Path, title: str) -> Path:
+    """One panel per logged coordinate (x, y, z, or the ``axes`` a run servos)."""
+    names = coordinate_names(log.metadata, log["desired"].shape[1])
+    fig = new_figure(11, 1.0 + 2.2 * len(names))
+    axes = np.atleast_1d(fig.subplots(len(names), 1, sharex=True))
     lost = lost_intervals(log.step, log.valid)
-    for axis, ax in enumerate(axes):
-        shade_loss(ax, lost, label=axis == 0)
-        ax.plot(
-            log.step,
-            log["desired"][:, axis] * MM,
-            "--",
-            color=COLOURS["desired"],
-            lw=1.0,
-            label="desired",
-        )
-        ax.plot(
-            log.step, log["truth"][:, axis] * MM, "-", color=COLOURS["robot"], lw=1.3, label="robot"
-        )
-        ax.plot(
-            log.step,
-            log["model_effector"][:, axis] * MM,
-            "-",
-            color=COLOURS["model"],
-            lw=0.9,
-            label="model",
-        )
+    curves = (
+        ("desired", "desired", "--", 1.0),
+        ("truth", "robot", "-", 1.3),
+        ("model_effector", "model", "-", 0.9),
+    )
+    for column, (ax, name) in enumerate(zip(axes, names, strict=True)):
+        shade_loss(ax, lost, label=column == 0)
+        for key, label, style, width in curves:
+            ax.plot(
+                log.step, log[key][:, column] * MM, style, color=COLOURS[label], lw=width,
+                label=label,
+            )  # fmt: skip
         for k, event in zip(log.step, log.event, strict=True):
             if event:
                 ax.axvline(k, color="r" if event == "lost" else "g", lw=0.6, alpha=0.7)
-        ax.set_ylabel(f"{'xyz'[axis]} (mm)")
+        ax.set_ylabel(f"{name} (mm)")
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=8, ncol=4, loc="upper right")
-    axes[0].set_title("effector over time (red: markers lost, green: regained)")
+    axes[0].set_title(title)
     axes[-1].set_xlabel("step k")
     fig.suptitle(title_of(log.metadata))
     return save(fig, path)
