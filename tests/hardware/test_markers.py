@@ -107,3 +107,62 @@ def test_zmq_source_reads_the_newest_frame_and_goes_stale():
     finally:
         source.close()
         publisher.close()
+
+
+def test_a_read_waits_for_a_frame_that_arrives_after_the_last_command():
+    """`mark` (at each command) makes the next read wait for a frame from after it."""
+    import threading
+
+    from camera_tracking.frame_result import FrameResult
+    from camera_tracking.streaming import MarkerPublisher
+    from camera_tracking.tracking import MarkerEstimate
+    from softservo.hardware.markers_zmq import ZmqMarkers
+
+    def frame(k):
+        marker = MarkerEstimate("top", np.array([0.0, 0.0, float(k)]), 2, 0.1, True, 0.0)
+        return FrameResult(k, 0.0, (marker,), np.zeros((0, 3)), {})
+
+    publisher = MarkerPublisher("tcp://127.0.0.1:*")
+    source = ZmqMarkers(settings("zmq", publisher.address, "top", 1.0))
+    natnet_port = free_port()
+    natnet = NatNetMarkers(settings("natnet", f"127.0.0.1:{natnet_port}", "Effector", 1.0))
+    natnet.open()
+    sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    source.open()
+
+    def zmq_later():
+        time.sleep(0.15)
+        publisher.publish(frame(2))
+
+    def natnet_later():
+        time.sleep(0.15)
+        sender.sendto(encode_frame(2, {"Effector": [[0.0, 0.0, 0.2]]}), ("127.0.0.1", natnet_port))
+
+    try:
+        deadline = time.monotonic() + 5
+        while source.read().frame < 0 and time.monotonic() < deadline:
+            publisher.publish(frame(1))
+            time.sleep(0.02)
+        sender.sendto(encode_frame(1, {"Effector": [[0.0, 0.0, 0.1]]}), ("127.0.0.1", natnet_port))
+        assert natnet.read(wait_s=1.0).frame == 1  # no mark yet: any frame will do
+        for src, later in ((source, zmq_later), (natnet, natnet_later)):
+            src.mark()  # a command is sent: frame 1 shows the robot before it
+            thread = threading.Thread(target=later)
+            t0 = time.monotonic()
+            thread.start()
+            reading = src.read(wait_s=2.0)
+            waited = time.monotonic() - t0
+            thread.join()
+            assert reading.frame == 2 and reading.valid and 0.1 < waited < 1.5, (src, waited)
+            assert src.read(wait_s=2.0).frame == 2  # it stays the new frame until the next mark
+            # nothing comes after the next command: the wait ends at wait_s, newest frame
+            src.mark()
+            t0 = time.monotonic()
+            assert src.read(wait_s=0.1).frame == 2 and 0.09 < time.monotonic() - t0 < 1.0
+            t0 = time.monotonic()
+            assert src.read().frame == 2 and time.monotonic() - t0 < 0.05  # no wait by default
+    finally:
+        source.close()
+        natnet.close()
+        sender.close()
+        publisher.close()

@@ -48,6 +48,18 @@ def test_good_file_in_si_units(tmp_path):
     np.testing.assert_allclose(m.to_scene([1.0, 0.0, 0.0]), [0.001, 1.002, 0.003], atol=1e-12)
 
 
+def test_new_frame_wait_defaults_to_half_a_period_and_refuses_a_negative_wait(tmp_path):
+    assert (
+        read_robot_file(write(tmp_path, GOOD.format(port="/dev/null"))).markers.new_frame_wait
+        is None
+    )
+    text = GOOD.format(port="/dev/null").replace("stale_after = 0.05", "new_frame_wait = 0.01")
+    assert read_robot_file(write(tmp_path, text)).markers.new_frame_wait == 0.01
+    text = text.replace("new_frame_wait = 0.01", "new_frame_wait = -0.01")
+    with pytest.raises(RobotFileError, match=r":16: \[markers\] new_frame_wait must be >= 0"):
+        read_robot_file(write(tmp_path, text))
+
+
 def test_unknown_key_names_file_line_and_key(tmp_path):
     text = GOOD.format(port="/dev/null").replace("max_speed = 50.0", "max_sped = 50.0")
     path = write(tmp_path, text)

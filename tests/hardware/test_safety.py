@@ -62,7 +62,10 @@ class StillMarkers:
     def open(self) -> None:
         pass
 
-    def read(self):
+    def mark(self) -> None:
+        pass
+
+    def read(self, wait_s=0.0):
         from softservo.hardware.markers import MarkerReading
 
         return MarkerReading(np.array([0.0, 0.0, 0.1]), True, 0.001, 1)

@@ -15,6 +15,7 @@ read drains the socket and keeps the newest frame; its age is the time since it 
 
 from __future__ import annotations
 
+import select
 import socket
 import struct
 import time
@@ -149,6 +150,7 @@ class NatNetMarkers:
         self._socket: socket.socket | None = None
         self._frame: NatNetFrame | None = None
         self._received = 0.0
+        self._new = False  # a frame arrived since the last mark
         self.bad_packets = 0
 
     def open(self) -> None:
@@ -177,13 +179,28 @@ class NatNetMarkers:
                 self.bad_packets += 1
                 continue
             if frame is not None:
-                self._frame, self._received = frame, time.time()
+                self._frame, self._received, self._new = frame, time.time(), True
 
-    def read(self) -> MarkerReading:
-        """The newest frame's marker (invalid when occluded, stale, or missing)."""
+    def mark(self) -> None:
+        """Take what has arrived: `read` then waits for a frame that comes after this call."""
+        if self._socket is None:
+            raise RuntimeError("NatNetMarkers.mark before open")
+        self._drain()
+        self._new = False
+
+    def read(self, wait_s: float = 0.0) -> MarkerReading:
+        """The newest frame's marker (invalid when occluded, stale, or missing).
+
+        Waits up to ``wait_s`` for a frame that arrives after the last `mark`, as
+        `ZmqMarkers.read` does.
+        """
         if self._socket is None:
             raise RuntimeError("NatNetMarkers.read before open")
+        deadline = time.monotonic() + wait_s
         self._drain()
+        while not self._new and (remaining := deadline - time.monotonic()) > 0:
+            select.select([self._socket], [], [], remaining)
+            self._drain()
         if self._frame is None:
             return MarkerReading(np.full(3, np.nan), False, float("inf"), -1, "no frame yet")
         age = time.time() - self._received

@@ -28,6 +28,7 @@ class ZmqMarkers:
         self.settings = settings
         self._subscriber = None
         self._frame = None
+        self._new = False  # a frame arrived since the last mark
         self.frames_received = 0
 
     def open(self) -> None:
@@ -36,14 +37,30 @@ class ZmqMarkers:
 
         self._subscriber = MarkerSubscriber(self.settings.address, conflate=True)
 
-    def read(self) -> MarkerReading:
-        """The newest frame's marker (invalid when none came or it is older than stale_after)."""
+    def mark(self) -> None:
+        """Take what has arrived: `read` then waits for a frame that comes after this call."""
+        self._receive(0.0)
+        self._new = False
+
+    def _receive(self, timeout: float) -> None:
+        assert self._subscriber is not None
+        frame = self._subscriber.receive(timeout_s=timeout)
+        if frame is not None:
+            self._frame, self._new = frame, True
+            self.frames_received += 1
+
+    def read(self, wait_s: float = 0.0) -> MarkerReading:
+        """The newest frame's marker (invalid when none came or it is older than stale_after).
+
+        Waits up to ``wait_s`` for a frame that arrives after the last `mark` (the last
+        command): the newest one before it shows the robot before that command.
+        """
         if self._subscriber is None:
             raise RuntimeError("ZmqMarkers.read before open")
-        frame = self._subscriber.receive(timeout_s=0.0)
-        if frame is not None:
-            self._frame = frame
-            self.frames_received += 1
+        deadline = time.monotonic() + wait_s
+        self._receive(0.0)
+        while not self._new and (remaining := deadline - time.monotonic()) > 0:
+            self._receive(remaining)
         now = time.time()
         if self._frame is None:
             return MarkerReading(np.full(3, np.nan), False, float("inf"), -1, "no frame yet")

@@ -2,9 +2,10 @@
 
 `HardwareRobot.send` clamps the command (`CommandLimits`), turns cable displacements into
 servo positions, writes them in one bus transaction and reads the present positions back
-for the log; `read` returns the newest marker frame, which counts as lost when invalid or
-older than ``stale_after``. With closed loop alone (no model to fall back on) markers lost
-longer than ``lost_stop_after`` stop the run (`MarkersLostStop`).
+for the log; `read` returns the newest marker frame (waiting up to ``new_frame_wait`` for
+one that arrived after the last command), which counts as lost when invalid or older than
+``stale_after``. With closed loop alone (no model to fall back on) markers lost longer than
+``lost_stop_after`` stop the run (`MarkersLostStop`).
 
 `shutdown(reason)` ends every run, whatever ended it (last step, error, SIGINT, SIGTERM):
 every cable goes back to delta = 0 at ``max_speed``, one command per period, the zero goal
@@ -65,6 +66,9 @@ class HardwareRobot:
         self.markers = markers
         self.stop_when_lost = stop_when_lost
         self.rate_hz = float(robot_file.rate_hz)
+        wait = robot_file.markers.new_frame_wait
+        self.new_frame_wait = 0.5 / self.rate_hz if wait is None else float(wait)
+        self._waited = 0.0
         limits = np.array([c.max_displacement for c in scene.cables], dtype=np.float64)
         self.limits = CommandLimits(
             limits, self.settings.max_speed, 1.0 / self.rate_hz, self.settings.min_displacement
@@ -98,8 +102,15 @@ class HardwareRobot:
         return 1.0 / self.rate_hz
 
     def read(self) -> Measurement:
-        """The newest marker frame (``valid`` False when lost, stale or invalid)."""
-        reading = self.markers.read()
+        """The newest marker frame (``valid`` False when lost, stale or invalid).
+
+        Waits up to ``[markers] new_frame_wait`` (default half a period) for a frame that
+        arrived after the last command, so a tracker streaming at the control rate, or a
+        robot answering late, is read after that command, not a period behind it.
+        """
+        t0 = time.perf_counter()
+        reading = self.markers.read(wait_s=self.new_frame_wait)
+        self._waited = time.perf_counter() - t0
         self._reading = reading
         now = time.monotonic() - self._t0
         lost_for = self._loss.update(reading.valid, now)
@@ -122,6 +133,7 @@ class HardwareRobot:
         t1 = time.perf_counter()
         self._present = self._from_servo(self.bus.read_present())
         t2 = time.perf_counter()
+        self.markers.mark()  # the next read waits for a frame from after this command
         reading = self._reading
         self._step_log = {
             "bus_write_s": t1 - t0,
@@ -131,6 +143,7 @@ class HardwareRobot:
             if reading is None or not np.isfinite(reading.age)
             else reading.age,
             "marker_frame": None if reading is None else reading.frame,
+            "marker_wait_s": self._waited,
             "marker_why": "" if reading is None else reading.why,
             "command_sent": [float(v) for v in command],
             "command_clamped": bool(np.any(np.abs(command - wanted) > 1e-12)),

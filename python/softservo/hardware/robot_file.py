@@ -34,8 +34,8 @@ ACTUATOR_KEYS = {
     ),
 }  # fmt: skip
 MARKER_KEYS = (
-    "source", "address", "marker", "stale_after", "lost_stop_after", "rotation_deg",
-    "translation",
+    "source", "address", "marker", "stale_after", "lost_stop_after", "new_frame_wait",
+    "rotation_deg", "translation",
 )  # fmt: skip
 
 
@@ -116,6 +116,9 @@ class MarkerSettings:
         (3, 3) rotation from the tracker's frame to the scene's.
     translation : numpy.ndarray
         (3,) translation (m): p_scene = rotation @ p_tracker + translation.
+    new_frame_wait : float or None
+        Longest wait (s) at a read for a frame that arrived after the last command; None:
+        half the control period (`HardwareRobot`).
     """
 
     source: str
@@ -125,6 +128,7 @@ class MarkerSettings:
     lost_stop_after: float
     rotation: np.ndarray
     translation: np.ndarray
+    new_frame_wait: float | None = None
 
     def to_scene(self, point: np.ndarray) -> np.ndarray:
         """A tracker-frame point (m) in the scene's frame."""
@@ -297,9 +301,19 @@ def _read_markers(t: TableReader, scale: float) -> MarkerSettings:
         marker=raw_marker,
         stale_after=t.number("stale_after", 0.05, positive=True),
         lost_stop_after=t.number("lost_stop_after", 0.5, positive=True),
+        new_frame_wait=_new_frame_wait(t),
         rotation=rotation,
         translation=t.vector("translation", default=[0.0, 0.0, 0.0]) * scale,
     )
+
+
+def _new_frame_wait(t: TableReader) -> float | None:
+    if "new_frame_wait" not in t.table:
+        return None
+    wait = t.number("new_frame_wait")
+    if wait < 0:
+        raise t.error("new_frame_wait", f"{t.label('new_frame_wait')} must be >= 0, got {wait}")
+    return wait
 
 
 def check_against_scene(robot: RobotFile, scene: Scene) -> None:
