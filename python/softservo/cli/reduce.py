@@ -119,6 +119,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         f"(fraction of the cables' ranges) farther than the nearest (default {DEFAULT_HYSTERESIS})",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the sampled commands")
+    parser.add_argument(
+        "--snapshots",
+        default=None,
+        metavar="FILE.npz",
+        help="the full-model snapshots: read from FILE if it exists (no full solve; it must "
+        "match the scene and --samples/--faces/--seed), else sampled and written there, so "
+        "other --modes, --ecsw-tol or --regions reuse the same solves",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
 
@@ -147,6 +155,9 @@ def main(args: argparse.Namespace) -> int:
         raise CliError(f"--samples must be >= 2, got {args.samples}")
     if not out.parent.exists():
         raise CliError(f"--out: folder {out.parent} does not exist")
+    snapshots = None if args.snapshots is None else Path(args.snapshots)
+    if snapshots is not None and snapshots.suffix != ".npz":
+        raise CliError(f"--snapshots must name a .npz file, got {args.snapshots!r}")
     scene = softservo.find_scene(args.scene)
     options = ReduceOptions(
         samples=args.samples,
@@ -178,9 +189,9 @@ def main(args: argparse.Namespace) -> int:
             progress.update(tasks[stage], completed=done)
 
         if args.regions > 1:
-            local = reduce_scene_local(scene, options, local_options, report)
+            local = reduce_scene_local(scene, options, local_options, report, snapshots)
         else:
-            basis = reduce_scene(scene, options, report)
+            basis = reduce_scene(scene, options, report, snapshots)
     if args.regions > 1:
         return print_local(local, out, scene.name, args.json)
     path = basis.save(out)
@@ -197,7 +208,7 @@ def main(args: argparse.Namespace) -> int:
         ("POD energy kept", f"{info['pod_energy_kept']:.8f}"),
         ("ECSW elements / mesh", f"{info['ecsw_elements']} / {basis.n_elements_full}"),
         ("ECSW training error (bound)", f"{info['ecsw_error']:.2e} ({info['ecsw_tol']:g})"),
-        ("sampling s", f"{info['sample_seconds']:.1f}"),
+        ("sampling s", sampling_text(info)),
         *training_rows(info),
         ("total s", f"{info['reduce_seconds']:.1f}"),
     ]
@@ -206,6 +217,16 @@ def main(args: argparse.Namespace) -> int:
     Console().print(table)
     print_scene_hint(path)
     return 0
+
+
+def sampling_text(info: dict) -> str:
+    """The sampling cost, and whether the snapshots were read from a file instead."""
+    seconds = f"{info['sample_seconds']:.1f}"
+    if info.get("snapshots_loaded"):
+        return f"{seconds} (when sampled; read from {info['snapshots_file']})"
+    if info.get("snapshots_file"):
+        return f"{seconds} (snapshots written to {info['snapshots_file']})"
+    return seconds
 
 
 def print_scene_hint(path: Path) -> None:
@@ -238,7 +259,7 @@ def print_local(local: LocalBasis, out: Path, scene: str, as_json: bool) -> int:
     Console().print(table)
     Console().print(
         f"{info['samples']} samples ({info['samples_failed']} failed), sampling "
-        f"{info['sample_seconds']:.1f} s, bases {info['build_seconds']:.1f} s",
+        f"{sampling_text(info)} s, bases {info['build_seconds']:.1f} s",
         markup=False,
     )
     print_scene_hint(path)

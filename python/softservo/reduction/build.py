@@ -10,6 +10,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -25,7 +26,8 @@ from softservo.reduction.kinematics import (
     embedded_map,
     node_basis,
 )
-from softservo.reduction.sampling import Snapshots, sample_workspace, workspace_commands
+from softservo.reduction.sampling import Snapshots
+from softservo.reduction.snapshot_file import sampled_snapshots
 from softservo.robot import Robot
 from softservo.scene import Scene
 from softservo.toml_check import SceneError
@@ -213,7 +215,10 @@ def ecsw_training(
 
 
 def reduce_scene(
-    scene: Scene, options: ReduceOptions = ReduceOptions(), progress: Progress | None = None
+    scene: Scene,
+    options: ReduceOptions = ReduceOptions(),
+    progress: Progress | None = None,
+    snapshots: str | Path | None = None,
 ) -> ReducedBasis:
     """Build the reduced-order model of a scene (see the module docstring).
 
@@ -225,35 +230,56 @@ def reduce_scene(
         Samples, modes, ECSW tolerance, seed.
     progress : callable, optional
         ``progress(stage, done, total)`` as the work goes.
+    snapshots : path, optional
+        A snapshot file (`snapshot_file`): read when it exists (no full solve), else written
+        after the sampling.
 
     Raises
     ------
     SceneError
-        If the scene cannot be reduced (another law, an unbounded cable).
+        If the scene cannot be reduced (another law, an unbounded cable), or `snapshots` was
+        sampled for another model or with other sampling settings.
     """
     with single_blas_thread():
-        return _reduce(scene, options, progress)
+        return _reduce(scene, options, progress, snapshots)
 
 
-def _reduce(scene: Scene, options: ReduceOptions, progress: Progress | None) -> ReducedBasis:
+def _reduce(
+    scene: Scene,
+    options: ReduceOptions,
+    progress: Progress | None,
+    snapshots: str | Path | None,
+) -> ReducedBasis:
+    check_law(scene)
+    t0 = time.perf_counter()
+    robot = Robot(scene)
+    snap, seconds, loaded = sampled_snapshots(
+        scene,
+        robot,
+        options,
+        snapshots,
+        (lambda i, n: progress("sampling", i, n)) if progress else None,
+    )
+    basis = build_from_snapshots(scene, robot, snap, options, progress, t0)
+    basis.info.update(snapshot_info(snapshots, loaded, seconds))
+    return basis
+
+
+def check_law(scene: Scene) -> None:
+    """Refuse a scene whose law the reduction does not support (raises SceneError)."""
     if scene.law != "corotational":
         raise SceneError(
             f"{scene.path}: reduction supports the corotational law, not {scene.law!r}"
         )
-    t0 = time.perf_counter()
-    robot = Robot(scene)
-    commands = workspace_commands(
-        robot.max_displacement,
-        options.samples,
-        options.seed,
-        robot.cable_names,
-        options.corners,
-        options.faces,
-    )
-    snap = sample_workspace(
-        robot, commands, (lambda i, n: progress("sampling", i, n)) if progress else None
-    )
-    return build_from_snapshots(scene, robot, snap, options, progress, t0)
+
+
+def snapshot_info(path: str | Path | None, loaded: bool, sample_seconds: float) -> dict:
+    """What a model's info records of its snapshots: the file, whether read, their cost."""
+    return {
+        "snapshots_file": None if path is None else str(path),
+        "snapshots_loaded": bool(loaded),
+        "sample_seconds": float(sample_seconds),
+    }
 
 
 def build_from_snapshots(

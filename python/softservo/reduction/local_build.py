@@ -12,17 +12,25 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
 from softservo.reduction.blas_threads import single_blas_thread
-from softservo.reduction.build import Progress, ReduceOptions, build_from_snapshots, pod_basis
+from softservo.reduction.build import (
+    Progress,
+    ReduceOptions,
+    build_from_snapshots,
+    check_law,
+    pod_basis,
+    snapshot_info,
+)
 from softservo.reduction.local_file import LocalBasis
 from softservo.reduction.regions import region_centres, region_members
-from softservo.reduction.sampling import Snapshots, sample_workspace, workspace_commands
+from softservo.reduction.sampling import Snapshots
+from softservo.reduction.snapshot_file import sampled_snapshots
 from softservo.robot import Robot
 from softservo.scene import Scene
-from softservo.toml_check import SceneError
 
 #: Default hysteresis of the online region choice (scaled units: 5% of the cables' ranges).
 DEFAULT_HYSTERESIS = 0.05
@@ -77,36 +85,34 @@ def reduce_scene_local(
     options: ReduceOptions | None = None,
     local: LocalOptions | None = None,
     progress: Progress | None = None,
+    snapshots: str | Path | None = None,
 ) -> LocalBasis:
     """Sample a scene once and build one reduced basis per region (see the module docstring).
+
+    `snapshots`: a snapshot file read when it exists (no full solve), else written after the
+    sampling (`build.reduce_scene`).
 
     Raises
     ------
     SceneError
-        If the scene cannot be reduced (another law, an unbounded cable).
+        If the scene cannot be reduced (another law, an unbounded cable), or `snapshots` was
+        sampled for another model or with other sampling settings.
     """
     options = options if options is not None else ReduceOptions()
     local = local if local is not None else LocalOptions()
     with single_blas_thread():
-        if scene.law != "corotational":
-            raise SceneError(
-                f"{scene.path}: reduction supports the corotational law, not {scene.law!r}"
-            )
-        t0 = time.perf_counter()
+        check_law(scene)
         robot = Robot(scene)
-        commands = workspace_commands(
-            robot.max_displacement,
-            options.samples,
-            options.seed,
-            robot.cable_names,
-            options.corners,
-            options.faces,
+        snap, seconds, loaded = sampled_snapshots(
+            scene,
+            robot,
+            options,
+            snapshots,
+            (lambda i, n: progress("sampling", i, n)) if progress else None,
         )
-        snap = sample_workspace(
-            robot, commands, (lambda i, n: progress("sampling", i, n)) if progress else None
-        )
-        t_sample = time.perf_counter() - t0
-        return build_local(scene, robot, snap, options, local, progress, t_sample)
+        out = build_local(scene, robot, snap, options, local, progress, seconds)
+        out.info.update(snapshot_info(snapshots, loaded, seconds))
+        return out
 
 
 def build_local(
