@@ -1,0 +1,388 @@
+"""Local reduced bases against one basis on a fine mesh, from one set of snapshots (issue 10).
+
+The fine meshes' full solves are the offline cost (SOFA 34k: ~20-30 s per sample, ~9 s per
+held-out reference solve), so the work is split into steps that save their results in a
+cache folder and are run once each:
+
+    sample   MESH    the workspace snapshots (`softservo reduce`'s sampling, same settings)
+    held-out MESH    the full model (rtol 1e-8, fresh J) at bench_reduction's held-out commands
+    build    MESH    one model per variant from the cached snapshots (no full solve):
+                     single:M (one basis, M modes or auto) or regions:K:M (K local bases)
+    evaluate MESH    every built variant on the cached held-out set (effector median / max,
+                     J median / p90 / max, the worst commands) and its model step timed
+                     interleaved with the others in one process (rounds of --steps each)
+
+    .venv/bin/python benchmarks/bench_local_bases.py sample sofa-34k --cache DIR
+    .venv/bin/python benchmarks/bench_local_bases.py build sofa-34k \
+        --variants single:48,regions:3:auto
+    .venv/bin/python benchmarks/bench_local_bases.py evaluate sofa-34k --json out.json
+
+The machine is shared (2 cores, other jobs): compare rates measured in the same run only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import bench_reduction as br
+import softservo
+from softservo.bench import RTOL, commands, ramp_to_circle
+from softservo.reduction import ReducedRobot, ReduceOptions, load_reduced
+from softservo.reduction.blas_threads import single_blas_thread
+from softservo.reduction.build import DEFAULT_ECSW_TOL, build_from_snapshots
+from softservo.reduction.fingerprint import scene_fingerprint
+from softservo.reduction.local_build import LocalOptions, build_local
+from softservo.reduction.snapshot_file import load_snapshots, sampled_snapshots
+
+#: Sampling per mesh, as docs/reduction.md sampled them: 34k 40 with corners + 16 on faces, 70k
+#: 40 with corners, 8 of them on faces.
+SAMPLING = {
+    "sofa-4k": {"samples": 40, "faces": 0},
+    "sofa-34k": {"samples": 56, "faces": 16},
+    "sofa-70k": {"samples": 40, "faces": 8},
+}
+DEFAULT_CACHE = Path("/work/team/rom-cache")
+
+
+def scene_of(key: str) -> softservo.Scene:
+    """The shared mesh's scene (as bench_reduction loads it)."""
+    scene = br.load(key)
+    if scene is None:
+        raise SystemExit(f"{key}: shared mesh not found in {br.SHARED / 'meshes'}")
+    return scene
+
+
+def options_of(key: str, args: argparse.Namespace) -> ReduceOptions:
+    """The sampling settings of a mesh (overridable)."""
+    s = SAMPLING[key]
+    return ReduceOptions(
+        samples=args.samples or s["samples"],
+        faces=s["faces"] if args.faces is None else args.faces,
+        seed=0,
+        corners=True,
+    )
+
+
+def snapshot_file(key: str, opts: ReduceOptions, cache: Path) -> Path:
+    """Where a mesh's snapshots are cached."""
+    return cache / f"snap-{key}-{opts.samples}s-{opts.faces}f.npz"
+
+
+def sampling_of(opts: ReduceOptions) -> dict[str, Any]:
+    """The settings a snapshot file records."""
+    return {
+        "samples": opts.samples,
+        "seed": opts.seed,
+        "corners": opts.corners,
+        "faces": opts.faces,
+    }
+
+
+def cmd_sample(key: str, args: argparse.Namespace) -> None:
+    """Sample the workspace with the full model and save the snapshots (`sampled_snapshots`)."""
+    scene = scene_of(key)
+    opts = options_of(key, args)
+    file = snapshot_file(key, opts, Path(args.cache))
+    w0, c0 = time.perf_counter(), time.process_time()
+
+    def progress(i: int, n: int) -> None:
+        print(f"sample {i}/{n} {time.perf_counter() - w0:.0f} s", flush=True)
+
+    with single_blas_thread():
+        snap, _, loaded = sampled_snapshots(scene, softservo.Robot(scene), opts, file, progress)
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    print(
+        json.dumps(
+            {
+                "file": str(file),
+                "loaded": loaded,
+                "samples": len(snap.commands),
+                "failed": snap.failed,
+                "wall_s": wall,
+                "cpu_s": cpu,
+                "load": os.getloadavg(),
+            }
+        )
+    )
+
+
+def cmd_held_out(key: str, args: argparse.Namespace) -> None:
+    """The full model at the held-out commands (bench_reduction's generator and cache file)."""
+    scene = scene_of(key)
+    w0, c0 = time.perf_counter(), time.process_time()
+    cmds, _, source = br.held_out_reference(key, scene, args.held_out, Path(args.cache))
+    print(
+        json.dumps(
+            {
+                "commands": len(cmds),
+                "source": source,
+                "wall_s": time.perf_counter() - w0,
+                "cpu_s": time.process_time() - c0,
+                "load": os.getloadavg(),
+            }
+        )
+    )
+
+
+def parse_variant(text: str) -> dict[str, Any]:
+    """single:M or regions:K:M[:S], then optionally @TOL.
+
+    M a number of modes or auto, S samples per region, TOL the ECSW tolerance (default
+    softservo reduce's).
+    """
+    text, _, tol = text.partition("@")
+    v = parse_shape(text)
+    v["ecsw_tol"] = float(tol) if tol else DEFAULT_ECSW_TOL
+    v["name"] = f"{text}@{tol}" if tol else text
+    return v
+
+
+def parse_shape(text: str) -> dict[str, Any]:
+    """single:M or regions:K:M[:S]."""
+    parts = text.split(":")
+    modes = lambda t: None if t == "auto" else int(t)  # noqa: E731
+    if parts[0] == "single" and len(parts) == 2:
+        return {"name": text, "regions": 1, "modes": modes(parts[1]), "per_region": 0}
+    if parts[0] == "regions" and len(parts) in (3, 4):
+        per = int(parts[3]) if len(parts) == 4 else 0
+        return {"name": text, "regions": int(parts[1]), "modes": modes(parts[2]), "per_region": per}
+    raise SystemExit(f"bad variant {text!r}: single:M or regions:K:M[:S]")
+
+
+def model_file(key: str, variant: dict[str, Any], cache: Path) -> Path:
+    """Where a built variant is cached."""
+    name = variant["name"].replace(":", "-").replace("@", "-ecsw")
+    return cache / "models" / f"{key}-{name}.npz"
+
+
+def cmd_build(key: str, args: argparse.Namespace) -> None:
+    """Build every variant from the cached snapshots (timed, wall and CPU)."""
+    scene = scene_of(key)
+    opts = options_of(key, args)
+    snap, sample_s = load_snapshots(
+        snapshot_file(key, opts, Path(args.cache)),
+        scene_fingerprint(scene, scene.load_mesh()),
+        sampling_of(opts),
+        key,
+    )
+    robot = softservo.Robot(scene)
+    for text in args.variants.split(","):
+        v = parse_variant(text)
+        out = model_file(key, v, Path(args.cache))
+        if out.is_file() and not args.rebuild:
+            print(f"{text}: cached {out}", flush=True)
+            continue
+        o = replace(
+            opts,
+            modes=v["modes"],
+            ecsw_tol=v["ecsw_tol"],
+            samples=len(snap.commands),
+            check_compliance=not args.no_check,
+        )
+        w0, c0 = time.perf_counter(), time.process_time()
+        with single_blas_thread():
+            if v["regions"] == 1:
+                model = build_from_snapshots(scene, robot, snap, o)
+                model.info.update(sample_seconds=sample_s)
+            else:
+                local = LocalOptions(regions=v["regions"], per_region=v["per_region"])
+                model = build_local(scene, robot, snap, o, local, sample_seconds=sample_s)
+        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+        model.info.update(build_wall_s=wall, build_cpu_s=cpu, build_load=os.getloadavg()[0])
+        out.parent.mkdir(parents=True, exist_ok=True)
+        model.save(out)
+        print(f"{text}: built in {wall:.0f} s wall / {cpu:.0f} s CPU -> {out}", flush=True)
+
+
+def held_errors(robot: Any, cmds: np.ndarray, ref: list[tuple]) -> dict[str, Any]:
+    """Effector (mm) and relative J errors on the held-out path, with the worst commands."""
+    robot.reset()
+    eff, jac, regions = [], [], []
+    for cmd, (e, j, _t) in zip(cmds, ref, strict=True):
+        robot.set_cable_displacement(cmd)
+        eff.append(1e3 * np.linalg.norm(robot.effector_position() - e))
+        jac.append(np.linalg.norm(robot.jacobian() - j) / np.linalg.norm(j))
+        regions.append(int(getattr(robot, "region", 0)))
+    eff, jac = np.array(eff), np.array(jac)
+    worst = np.argsort(jac)[::-1][:3]
+    return {
+        "effector_median_mm": float(np.median(eff)),
+        "effector_max_mm": float(eff.max()),
+        "j_median": float(np.median(jac)),
+        "j_p90": float(np.percentile(jac, 90)),
+        "j_max": float(jac.max()),
+        "worst_j": [
+            {
+                "command_mm": [round(1e3 * c, 1) for c in cmds[i]],
+                "j": float(jac[i]),
+                "effector_mm": float(eff[i]),
+                "region": regions[i],
+                "full_tensions_n": [round(float(t), 3) for t in ref[i][2]],
+            }
+            for i in worst
+        ],
+        "worst_effector_command_mm": [round(1e3 * c, 1) for c in cmds[int(np.argmax(eff))]],
+        "commands": len(cmds),
+    }
+
+
+def time_round(robot: Any, cmds: np.ndarray, warmup: int) -> tuple[float, float, float]:
+    """Median wall and CPU step (us) over cmds[warmup:], and the mean region switches."""
+    robot.reset()
+    ramp_to_circle(robot)
+    wall, cpu = [], []
+    switches0 = getattr(robot, "switches", 0)
+    for k, cmd in enumerate(cmds):
+        w0, c0 = time.perf_counter(), time.process_time()
+        robot.set_cable_displacement(cmd)
+        robot.effector_position()
+        robot.compliance(fresh=False)
+        robot.jacobian(fresh=False)
+        w, c = time.perf_counter() - w0, time.process_time() - c0
+        if k >= warmup:
+            wall.append(w)
+            cpu.append(c)
+    return (
+        1e6 * float(np.median(wall)),
+        1e6 * float(np.median(cpu)),
+        getattr(robot, "switches", 0) - switches0,
+    )
+
+
+def size_of(robot: Any) -> dict[str, Any]:
+    """Modes and elements (per region for a set of local bases)."""
+    if hasattr(robot, "robots"):
+        return {
+            "modes": [r.modes for r in robot.robots],
+            "elements": [r.n_sampled_elements for r in robot.robots],
+        }
+    return {"modes": [robot.modes], "elements": [robot.n_sampled_elements]}
+
+
+def cmd_evaluate(key: str, args: argparse.Namespace) -> None:
+    """Accuracy on the held-out set and interleaved step timing of every built variant."""
+    scene = scene_of(key)
+    held, ref, source = br.held_out_reference(key, scene, args.held_out, Path(args.cache))
+    if not source.startswith("cached"):
+        print(f"held-out reference {source}", flush=True)
+    names = args.variants.split(",")
+    robots = {}
+    results: dict[str, Any] = {}
+    for text in names:
+        file = model_file(key, parse_variant(text), Path(args.cache))
+        robot = load_reduced(scene, file)
+        robot.state.rtol = RTOL
+        robots[text] = robot
+        with np.load(file, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"])) if "meta" in z.files else {}
+        info = robot.basis.info if isinstance(robot, ReducedRobot) else robot.local.info
+        results[text] = {
+            **size_of(robot),
+            "file": str(file),
+            "build_wall_s": info.get("build_wall_s", meta.get("build_wall_s")),
+            "build_cpu_s": info.get("build_cpu_s", meta.get("build_cpu_s")),
+            "sample_seconds": info.get("sample_seconds"),
+            "training_j": (
+                [p.info.get("training_j_error") for p in robot.local.parts]
+                if hasattr(robot, "local")
+                else [robot.basis.info.get("training_j_error")]
+            ),
+            "centres_mm": (1e3 * robot.local.centres).round(1).tolist()
+            if hasattr(robot, "local")
+            else None,
+        }
+        results[text]["held_out"] = held_errors(robot, held, ref)
+        e = results[text]["held_out"]
+        print(
+            f"{text}: modes {results[text]['modes']} elements {results[text]['elements']} "
+            f"effector {e['effector_median_mm']:.3f}/{e['effector_max_mm']:.3f} mm "
+            f"J {100 * e['j_median']:.2f}/{100 * e['j_p90']:.2f}/{100 * e['j_max']:.2f}%",
+            flush=True,
+        )
+    n_act = next(iter(robots.values())).n_actuators
+    cmds = commands(n_act, args.warmup + args.steps)
+    timing: dict[str, list] = {t: [] for t in names}
+    load = [os.getloadavg()[0]]
+    for _ in range(args.rounds):
+        for text in names:
+            timing[text].append(time_round(robots[text], cmds, args.warmup))
+        load.append(os.getloadavg()[0])
+    base = names[0]
+    for text in names if args.rounds else []:
+        wall = [t[0] for t in timing[text]]
+        cpu = [t[1] for t in timing[text]]
+        ratio = [c / b[1] for c, b in zip(cpu, timing[base], strict=True)]
+        results[text]["step"] = {
+            "median_wall_us_rounds": wall,
+            "median_cpu_us_rounds": cpu,
+            "rate_cpu_hz": 1e6 / float(np.median(cpu)),
+            "rate_wall_hz": 1e6 / float(np.median(wall)),
+            "cpu_ratio_to_first_rounds": ratio,
+            "switches_per_round": [t[2] for t in timing[text]],
+        }
+        print(
+            f"{text}: step CPU {np.median(cpu):.0f} us ({1e6 / np.median(cpu):.0f} Hz), "
+            f"ratio to {base} {np.median(ratio):.2f} "
+            f"(rounds {', '.join(f'{r:.2f}' for r in ratio)})",
+            flush=True,
+        )
+    summary = {
+        "mesh": key,
+        "held_out_source": source,
+        "steps": args.steps,
+        "rounds": args.rounds,
+        "load_average_during_timing": load,
+        "date_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
+        "variants": results,
+    }
+    if args.json:
+        Path(args.json).write_text(json.dumps(summary, indent=2))
+    print(f"load average during timing: {', '.join(f'{x:.1f}' for x in load)}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one step (see the module docstring)."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("step", choices=("sample", "held-out", "build", "evaluate"))
+    p.add_argument("mesh", choices=tuple(SAMPLING))
+    p.add_argument("--cache", default=str(DEFAULT_CACHE))
+    p.add_argument("--samples", type=int, default=None, help="default per mesh (SAMPLING)")
+    p.add_argument("--faces", type=int, default=None, help="default per mesh (SAMPLING)")
+    p.add_argument("--held-out", type=int, default=100)
+    p.add_argument("--variants", default="single:48,regions:2:auto,regions:3:auto,regions:4:auto")
+    p.add_argument("--rebuild", action="store_true")
+    p.add_argument(
+        "--no-check",
+        action="store_true",
+        help="build: skip the training-state compliance check of a fixed rank (info only)",
+    )
+    p.add_argument("--steps", type=int, default=200, help="timed steps per round")
+    p.add_argument("--warmup", type=int, default=10)
+    p.add_argument("--rounds", type=int, default=3, help="interleaved timing rounds")
+    p.add_argument("--json", default=None, metavar="FILE", help="write the results there")
+    args = p.parse_args(argv)
+    step = {
+        "sample": cmd_sample,
+        "held-out": cmd_held_out,
+        "build": cmd_build,
+        "evaluate": cmd_evaluate,
+    }[args.step]
+    step(args.mesh, args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
