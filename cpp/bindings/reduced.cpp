@@ -125,6 +125,11 @@ tensions, and Waa, Wea, J at the last equilibrium.)doc")
           },
           "Waa, Wea, J reuse the last Newton iterate's tangent when the final correction is at "
           "most this fraction of |q| (0: always the converged state's tangent).")
+      .def_property(
+          "avx512", [](const fem::ReducedState& st) { return st.settings.avx512; },
+          [](fem::ReducedState& st, bool v) { st.settings.avx512 = v; },
+          "The tangent's rank-4 updates in AVX-512 registers where the CPU has them (True by "
+          "default; False: AVX2 on every CPU, for comparisons).")
       .def(
           "reset", [](fem::ReducedState& st) { fem::reduced_reset(*st.model, st); }, Release(),
           "Rest shape, zero commands and tensions (no solve).")

@@ -71,6 +71,8 @@ struct ReducedSettings {
   // at most this fraction of |q| (the tangent then differs from the converged one by that
   // order); otherwise, and with 0, the tangent is evaluated at the converged state.
   double tangent_reuse = 1e-3;
+  // The tangent's rank-4 updates in AVX-512 registers when the CPU has them (else AVX2/SSE).
+  bool avx512 = true;
 };
 
 struct ReducedStats {
@@ -127,7 +129,8 @@ struct ReducedState {
   VecX Zc, Wc;
   VecX qp;  // q, padded
   MatX fl;  // f_int per lane of the force pass (4 x padded_modes)
-  MatX Kl;  // the element part of K per lane (4 x padded_modes^2, column j P + i: K(i, j))
+  // The element part of K per accumulator lane (4 or 8 x padded_modes^2, column j P + i: K(i, j)).
+  MatX Kl;
   Eigen::LLT<MatX> llt;
   // llt holds K + sum_c lambda_c d^2 L_c/dq^2 for the current K, cable Hessians and
   // factored_lambda (then the first Newton iteration of the next solve reuses it).

@@ -1,6 +1,10 @@
 #include "fem/reduced_passes.hpp"
 
 #include <algorithm>
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#define FEM_REDUCED_AVX512 1
+#endif
 
 #include "fem/corotational.hpp"
 #include "fem/elements_lanes.hpp"
@@ -246,6 +250,63 @@ void lane_update(ReducedState& st, int P, int slots) {
   }
 }
 
+#ifdef FEM_REDUCED_AVX512
+// The same sums with AVX-512 (the core is compiled without it; this function alone targets it
+// and runs only where the CPU has it): 4 x 4 tiles of eight-wide accumulators, each holding the
+// products of two of the four columns c of Z and W for the four lanes (finish_tangent sums all
+// eight). K(i, j) += sum over slots, c and lanes of Z W, as lane_tile's.
+__attribute__((target("avx512f"))) void lane_update8(double* Kl, const double* Z, const double* W,
+                                                     int P, int slots) {
+  const int stride = 16 * P;
+  for (int j = 0; j < P; j += 4) {
+    for (int i = j; i < P; i += 4) {
+      __m512d acc[4][4];
+      for (int r = 0; r < 4; ++r) {
+        for (int q = 0; q < 4; ++q) acc[r][q] = _mm512_loadu_pd(Kl + 8 * ((j + q) * P + i + r));
+      }
+      const double* zi = Z + 16 * i;
+      const double* wj = W + 16 * j;
+      for (int s = 0; s < slots; ++s, zi += stride, wj += stride) {
+        for (int h = 0; h < 16; h += 8) {
+          __m512d z[4], w[4];
+          for (int q = 0; q < 4; ++q) w[q] = _mm512_loadu_pd(wj + 16 * q + h);
+          for (int r = 0; r < 4; ++r) z[r] = _mm512_loadu_pd(zi + 16 * r + h);
+          for (int r = 0; r < 4; ++r) {
+            for (int q = 0; q < 4; ++q) acc[r][q] = _mm512_fmadd_pd(z[r], w[q], acc[r][q]);
+          }
+        }
+      }
+      for (int r = 0; r < 4; ++r) {
+        for (int q = 0; q < 4; ++q) _mm512_storeu_pd(Kl + 8 * ((j + q) * P + i + r), acc[r][q]);
+      }
+    }
+  }
+}
+
+bool cpu_has_avx512() {
+  static const bool yes = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx512f") != 0;
+  }();
+  return yes;
+}
+#else
+bool cpu_has_avx512() { return false; }
+#endif
+
+// Accumulator lanes per entry of K in st.Kl: 8 with AVX-512, else 4.
+int kl_lanes(const ReducedState& st) { return st.settings.avx512 && cpu_has_avx512() ? 8 : 4; }
+
+void update_chunk(ReducedState& st, int P, int slots) {
+#ifdef FEM_REDUCED_AVX512
+  if (st.Kl.rows() == 8) {
+    lane_update8(st.Kl.data(), st.Zc.data(), st.Wc.data(), P, slots);
+    return;
+  }
+#endif
+  lane_update(st, P, slots);
+}
+
 void start_forces(const ReducedModel& m, ReducedState& st, const VecX& q) {
   ++st.stats.force_evaluations;
   st.qp.setZero(m.padded_modes);
@@ -260,17 +321,25 @@ void finish_forces(const ReducedModel& m, ReducedState& st) {
 
 void start_tangent(const ReducedModel& m, ReducedState& st) {
   ++st.stats.tangent_evaluations;
-  st.Kl.setZero(4, static_cast<Eigen::Index>(m.padded_modes) * m.padded_modes);
+  st.Kl.setZero(kl_lanes(st), static_cast<Eigen::Index>(m.padded_modes) * m.padded_modes);
 }
 
 // K = K_const + the lane sums (lower triangle).
 void finish_tangent(const ReducedModel& m, ReducedState& st) {
   const int r = m.modes, P = m.padded_modes;
+  const Eigen::Index L = st.Kl.rows();
   st.K = m.K_const;
   for (int j = 0; j < r; ++j) {
-    const double* kl = st.Kl.data() + 4 * static_cast<Eigen::Index>(j) * P;
-    for (int i = j; i < r; ++i) {
-      st.K(i, j) += (kl[4 * i] + kl[4 * i + 1]) + (kl[4 * i + 2] + kl[4 * i + 3]);
+    const double* kl = st.Kl.data() + L * j * P;
+    if (L == 8) {
+      for (int i = j; i < r; ++i) {
+        const double* k = kl + 8 * i;
+        st.K(i, j) += ((k[0] + k[1]) + (k[2] + k[3])) + ((k[4] + k[5]) + (k[6] + k[7]));
+      }
+    } else {
+      for (int i = j; i < r; ++i) {
+        st.K(i, j) += (kl[4 * i] + kl[4 * i + 1]) + (kl[4 * i + 2] + kl[4 * i + 3]);
+      }
     }
   }
 }
@@ -292,7 +361,7 @@ void tangent(const ReducedModel& m, ReducedState& st, TangentKind kind) {
   for (int b0 = 0; b0 < m.n_blocks; b0 += kTangentBlocks) {
     const int slots = std::min(kTangentBlocks, m.n_blocks - b0);
     for (int s = 0; s < slots; ++s) block_columns(m, st, b0 + s, s, kind);
-    lane_update(st, m.padded_modes, slots);
+    update_chunk(st, m.padded_modes, slots);
   }
   finish_tangent(m, st);
 }
@@ -307,7 +376,7 @@ int forces_and_tangent(const ReducedModel& m, ReducedState& st, const VecX& q, T
       if (bad >= 0) return bad;
     }
     for (int s = 0; s < slots; ++s) block_columns(m, st, b0 + s, s, kind);
-    lane_update(st, m.padded_modes, slots);
+    update_chunk(st, m.padded_modes, slots);
   }
   finish_forces(m, st);
   finish_tangent(m, st);
