@@ -15,11 +15,10 @@ void check_finite(const MatX& a, const std::string& what) {
   if (!a.allFinite()) throw InputError("reduced model: " + what + " must be finite");
 }
 
-// Cable shortenings, their derivatives Ha and the polyline Hessians at q; effector positions.
+// Cable shortenings, their derivatives Ha and the polyline curvatures at q; effector positions.
 // A segment d = d_rest + S q of length L adds -u^T S to the row of Ha (u = d / L) and
-// (S^T S - S^T u u^T S) / L to the Hessian, with S^T S precomputed.
+// S^T (I - u u^T) S / L to the Hessian (kept as its 3 x 3 middle factor, cable_curvature).
 void evaluate_points(const ReducedModel& m, ReducedState& st, const VecX& q) {
-  const int r = m.modes;
   st.factor_current = false;
   for (int c = 0; c < m.n_actuators(); ++c) {
     const ReducedCable& cable = m.cables[c];
@@ -27,18 +26,19 @@ void evaluate_points(const ReducedModel& m, ReducedState& st, const VecX& q) {
     double length = 0.0;
     auto grad = st.Ha.row(c);
     grad.setZero();
-    MatX& hess = st.cable_hessian[c];
-    hess.setZero(r, r);
     for (size_t j = 0; j < cable.attach_map.size(); ++j) {
       const Vec3 p = cable.attach_rest.col(j) + cable.attach_map[j] * q;
       const Vec3 d = p - prev;
       const double len = d.norm();
+      Mat3& curvature = st.cable_curvature[c][j];
       if (len > 0) {
         const Vec3 u = d / len;
-        st.seg_grad.noalias() = cable.segment_map[j].transpose() * u;  // S^T u
-        grad -= st.seg_grad.transpose();                               // delta = L0 - L
-        hess += cable.segment_gram[j] / len;
-        hess.noalias() -= (st.seg_grad / len) * st.seg_grad.transpose();
+        const auto St = m.segment_maps_t.middleCols(3 * (cable.first_segment + j), 3);
+        st.seg_grad.noalias() = St * u;   // S^T u
+        grad -= st.seg_grad.transpose();  // delta = L0 - L
+        curvature = (Mat3::Identity() - u * u.transpose()) / len;
+      } else {
+        curvature.setZero();
       }
       length += len;
       prev = p;
@@ -56,10 +56,31 @@ void evaluate_points(const ReducedModel& m, ReducedState& st, const VecX& q) {
 // Returns false (and does nothing) when st.llt already holds that matrix.
 bool factor_tangent(const ReducedModel& m, ReducedState& st) {
   if (st.factor_current && st.factored_lambda == st.lambda) return false;
+  // K + sum_c lambda_c sum_j S_j^T M_j S_j as one product of the r x 3 n_segments stacked
+  // S_j^T and the stacked 3 x r lambda_c M_j S_j.
   auto assemble = [&]() {
     st.Kt = st.K;
+    bool taut = false;
     for (int c = 0; c < m.n_actuators(); ++c) {
-      if (st.lambda[c] != 0) st.Kt += st.lambda[c] * st.cable_hessian[c];
+      const ReducedCable& cable = m.cables[c];
+      for (size_t j = 0; j < cable.attach_map.size(); ++j) {
+        const Eigen::Index g = 3 * (cable.first_segment + static_cast<Eigen::Index>(j));
+        auto ms = st.cable_ms.middleRows(g, 3);
+        if (st.lambda[c] == 0) {
+          ms.setZero();
+        } else {
+          ms.noalias() = (st.lambda[c] * st.cable_curvature[c][j])
+                             .lazyProduct(m.segment_maps_t.middleCols(g, 3).transpose());
+          taut = true;
+        }
+      }
+    }
+    // Column by column (matrix-vector products, several accumulators: a lazy product is
+    // latency-bound here, one accumulator over 3 n_segments, and a GEMM may go parallel).
+    if (taut) {
+      for (int j = 0; j < m.modes; ++j) {
+        st.Kt.col(j).noalias() += m.segment_maps_t * st.cable_ms.col(j);
+      }
     }
   };
   assemble();
@@ -382,14 +403,18 @@ ReducedModel build_reduced_model(ReducedModel s) {
     }
     if (!(c.rest_length > 0)) throw InputError("reduced model: cable '" + c.name + "' rest length");
   }
+  int segments = 0;
   for (ReducedCable& c : s.cables) {
-    c.segment_map.clear();
-    c.segment_gram.clear();
+    c.first_segment = segments;
+    segments += static_cast<int>(c.attach_map.size());
+  }
+  s.segment_maps_t.resize(r, 3 * segments);
+  for (const ReducedCable& c : s.cables) {
     for (size_t j = 0; j < c.attach_map.size(); ++j) {
       MatX S = c.attach_map[j];
       if (j > 0) S -= c.attach_map[j - 1];
-      c.segment_gram.push_back(S.transpose() * S);
-      c.segment_map.push_back(std::move(S));
+      s.segment_maps_t.middleCols(3 * (c.first_segment + static_cast<Eigen::Index>(j)), 3) =
+          S.transpose();
     }
   }
   s.K_const.setZero(r, r);
@@ -430,7 +455,10 @@ void reduced_reset(const ReducedModel& m, ReducedState& st) {
   st.lambda.setZero(na);
   st.effector.setZero(m.n_effector_dofs());
   st.Ha.setZero(na, r);
-  st.cable_hessian.assign(na, MatX::Zero(r, r));
+  st.cable_curvature.assign(na, {});
+  for (int c = 0; c < na; ++c)
+    st.cable_curvature[c].assign(m.cables[c].attach_map.size(), Mat3::Zero());
+  st.cable_ms.setZero(m.segment_maps_t.cols(), r);
   st.element_FR.setZero(108, m.n_blocks);
   st.fl.setZero(4, m.padded_modes);
   st.Zc.setZero(16 * m.padded_modes * kTangentBlocks);

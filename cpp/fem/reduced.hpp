@@ -25,9 +25,8 @@ struct ReducedCable {
   Vec3 pull_point = Vec3::Zero();
   Points attach_rest;            // 3 x k rest positions of the attachment points (m)
   std::vector<MatX> attach_map;  // k maps (3 x r): p_j = attach_rest_j + B_j q
-  // Derived by build_reduced_model, per segment j (from the pull point or attachment j - 1 to
-  // attachment j): its constant map S_j = B_j - B_{j-1} (3 x r, B_{-1} = 0) and S_j^T S_j.
-  std::vector<MatX> segment_map, segment_gram;
+  // Derived by build_reduced_model: its first segment's index in ReducedModel::segment_maps_t.
+  int first_segment = 0;
   double rest_length = 0.0;  // m
   double max_displacement = 0.0;
 };
@@ -50,6 +49,10 @@ struct ReducedModel {
   int n_blocks = 0;       // ceil(n_elements / 4)
   VecX gravity;           // V^T f_gravity (reduced, N m)
   MatX K_const;           // sum_e w_e V_e 2 mu A_e^T A_e: the constant part of the tangent
+  // Derived: every cable segment's constant map S = B_j - B_{j-1} (3 x r, B_{-1} = 0, segment j
+  // from the pull point or attachment j - 1 to attachment j), transposed, side by side: columns
+  // [3 g, 3 g + 3) for segment g, the cables' segments in order (r x 3 n_segments).
+  MatX segment_maps_t;
   std::vector<ReducedCable> cables;
   Points effector_rest;  // 3 x n_effectors
   MatX effector_map;     // (3 n_effectors) x modes
@@ -108,16 +111,18 @@ struct ReducedState {
   // Warm starts of the sampled elements' polar R as unit quaternions, four elements a column:
   // rows 0-3 w, 4-7 x, 8-11 y, 12-15 z of the lanes (16 x n_blocks).
   MatX rotation;
-  std::vector<char> force_mode;     // per cable: tension commanded instead of shortening
-  VecX delta_cmd, lambda_cmd;       // commands (m, N)
-  VecX delta, lambda;               // current shortening and tension
-  VecX effector;                    // (3 n_effectors)
-  MatX Ha;                          // d delta / dq (n_a x r)
-  std::vector<MatX> cable_hessian;  // d^2 L / dq^2 per cable (r x r)
-  VecX f_int;                       // reduced internal force
+  std::vector<char> force_mode;  // per cable: tension commanded instead of shortening
+  VecX delta_cmd, lambda_cmd;    // commands (m, N)
+  VecX delta, lambda;            // current shortening and tension
+  VecX effector;                 // (3 n_effectors)
+  MatX Ha;                       // d delta / dq (n_a x r)
+  // d^2 L / dq^2 of each cable as sum_j S_j^T M_j S_j: per segment j the 3 x 3
+  // M_j = (I - u u^T) / L_j of its direction u and length (zero for a zero-length segment).
+  std::vector<std::vector<Mat3>> cable_curvature;
+  VecX f_int;                    // reduced internal force
   MatX K;                        // elastic tangent at q_tangent without the cables (lower triangle)
   VecX q_tangent;                // where K was evaluated
-  bool evaluated = false;        // f_int, Ha, cable_hessian, element_FR are those of q
+  bool evaluated = false;        // f_int, Ha, cable_curvature, element_FR are those of q
   bool tangent_current = false;  // K is the tangent at q
   MatX Waa, Wea, J;              // at the last equilibrium
 
@@ -138,6 +143,7 @@ struct ReducedState {
   VecX factored_lambda;
   MatX Kt, Y, W;
   VecX seg_grad;  // S_j^T u of a cable segment
+  MatX cable_ms;  // lambda_c M_j S_j of every segment, stacked (3 n_segments x r)
   VecX residual, ext, dq0, dq, q0, lam;
   MatX rotation0;
   ReducedSaved saved;
