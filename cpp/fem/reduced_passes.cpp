@@ -218,10 +218,13 @@ void block_columns(const ReducedModel& m, ReducedState& st, int b, int s, Tangen
 // (per lane: the four elements of a block stay apart until finish_tangent). The accumulators
 // stay in registers over the chunk.
 inline __attribute__((always_inline)) void lane_tile(double* Kl, const double* Z, const double* W,
-                                                     int P, int slots, int i, int j) {
+                                                     int P, int slots, int i, int j, bool first) {
   Lane acc[4][2];
   for (int r = 0; r < 4; ++r) {
-    for (int q = 0; q < 2; ++q) acc[r][q] = Eigen::Map<const Lane>(Kl + 4 * ((j + q) * P + i + r));
+    for (int q = 0; q < 2; ++q) {
+      acc[r][q] =
+          first ? Lane::Zero() : Lane(Eigen::Map<const Lane>(Kl + 4 * ((j + q) * P + i + r)));
+    }
   }
   const double* zi = Z + 16 * i;
   const double* wj = W + 16 * j;
@@ -242,10 +245,10 @@ inline __attribute__((always_inline)) void lane_tile(double* Kl, const double* Z
 }
 
 // The lower triangle (in 4 x 2 tiles) of the lane sums st.Kl += Z W^T over the chunk.
-void lane_update(ReducedState& st, int P, int slots) {
+void lane_update(ReducedState& st, int P, int slots, bool first) {
   for (int j = 0; j < P; j += 2) {
     for (int i = j / 4 * 4; i < P; i += 4) {
-      lane_tile(st.Kl.data(), st.Zc.data(), st.Wc.data(), P, slots, i, j);
+      lane_tile(st.Kl.data(), st.Zc.data(), st.Wc.data(), P, slots, i, j, first);
     }
   }
 }
@@ -256,13 +259,15 @@ void lane_update(ReducedState& st, int P, int slots) {
 // products of two of the four columns c of Z and W for the four lanes (finish_tangent sums all
 // eight). K(i, j) += sum over slots, c and lanes of Z W, as lane_tile's.
 __attribute__((target("avx512f"))) void lane_update8(double* Kl, const double* Z, const double* W,
-                                                     int P, int slots) {
+                                                     int P, int slots, bool first) {
   const int stride = 16 * P;
   for (int j = 0; j < P; j += 4) {
     for (int i = j; i < P; i += 4) {
       __m512d acc[4][4];
       for (int r = 0; r < 4; ++r) {
-        for (int q = 0; q < 4; ++q) acc[r][q] = _mm512_loadu_pd(Kl + 8 * ((j + q) * P + i + r));
+        for (int q = 0; q < 4; ++q) {
+          acc[r][q] = first ? _mm512_setzero_pd() : _mm512_loadu_pd(Kl + 8 * ((j + q) * P + i + r));
+        }
       }
       const double* zi = Z + 16 * i;
       const double* wj = W + 16 * j;
@@ -297,14 +302,16 @@ bool cpu_has_avx512() { return false; }
 // Accumulator lanes per entry of K in st.Kl: 8 with AVX-512, else 4.
 int kl_lanes(const ReducedState& st) { return st.settings.avx512 && cpu_has_avx512() ? 8 : 4; }
 
-void update_chunk(ReducedState& st, int P, int slots) {
+// The chunk's products added to st.Kl, or (first) written over it: the tiles of the first chunk
+// cover every entry finish_tangent reads, so st.Kl needs no zeroing.
+void update_chunk(ReducedState& st, int P, int slots, bool first) {
 #ifdef FEM_REDUCED_AVX512
   if (st.Kl.rows() == 8) {
-    lane_update8(st.Kl.data(), st.Zc.data(), st.Wc.data(), P, slots);
+    lane_update8(st.Kl.data(), st.Zc.data(), st.Wc.data(), P, slots, first);
     return;
   }
 #endif
-  lane_update(st, P, slots);
+  lane_update(st, P, slots, first);
 }
 
 void start_forces(const ReducedModel& m, ReducedState& st, const VecX& q) {
@@ -321,7 +328,13 @@ void finish_forces(const ReducedModel& m, ReducedState& st) {
 
 void start_tangent(const ReducedModel& m, ReducedState& st) {
   ++st.stats.tangent_evaluations;
-  st.Kl.setZero(kl_lanes(st), static_cast<Eigen::Index>(m.padded_modes) * m.padded_modes);
+  const int lanes = kl_lanes(st);
+  const Eigen::Index n = static_cast<Eigen::Index>(m.padded_modes) * m.padded_modes;
+  if (m.n_blocks == 0) {
+    st.Kl.setZero(lanes, n);
+  } else {
+    st.Kl.resize(lanes, n);  // written by the first chunk
+  }
 }
 
 // K = K_const + the lane sums (lower triangle).
@@ -361,7 +374,7 @@ void tangent(const ReducedModel& m, ReducedState& st, TangentKind kind) {
   for (int b0 = 0; b0 < m.n_blocks; b0 += kTangentBlocks) {
     const int slots = std::min(kTangentBlocks, m.n_blocks - b0);
     for (int s = 0; s < slots; ++s) block_columns(m, st, b0 + s, s, kind);
-    update_chunk(st, m.padded_modes, slots);
+    update_chunk(st, m.padded_modes, slots, b0 == 0);
   }
   finish_tangent(m, st);
 }
@@ -376,7 +389,7 @@ int forces_and_tangent(const ReducedModel& m, ReducedState& st, const VecX& q, T
       if (bad >= 0) return bad;
     }
     for (int s = 0; s < slots; ++s) block_columns(m, st, b0 + s, s, kind);
-    update_chunk(st, m.padded_modes, slots);
+    update_chunk(st, m.padded_modes, slots, b0 == 0);
   }
   finish_forces(m, st);
   finish_tangent(m, st);

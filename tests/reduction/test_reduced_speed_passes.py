@@ -120,3 +120,26 @@ def test_the_reused_factor_follows_the_tensions(reduced):
     waa, wea = moved.compliance()
     waf, wef = fresh.compliance()
     assert np.allclose(waa, waf, rtol=1e-6, atol=0) and np.allclose(wea, wef, rtol=1e-6, atol=1e-12)
+
+
+@pytest.mark.parametrize("remainder", [1, 3])
+def test_the_avx2_and_avx512_rank_updates_agree(reduced, remainder):
+    """``avx512 = False`` forces the four-lane rank-4 updates; the default takes eight-wide
+    AVX-512 tiles where the CPU has them (else the same four-lane path). Same tangent, J and
+    effector to rounding, on a partial last block and over several chunks."""
+    basis = reduced.basis
+    n_elements = 4 * (reduced.n_sampled_elements // 4 - 1) + remainder
+    model = sub_model(basis, n_elements)
+    states = [_fem.ReducedState(model) for _ in range(2)]
+    states[1].avx512 = False
+    assert states[0].avx512 and not states[1].avx512
+    for state in states:
+        state.tangent_reuse = 0.0
+        for cmd_mm in ((3, 1, 0, 0), (6, 2, 1, 0), (9, 2, 4, 1)):
+            state.set_cable_displacement(np.array(cmd_mm, dtype=float) * 1e-3)
+    (k0, q0), (k1, q1) = (s.tangent_stiffness for s in states)
+    assert np.linalg.norm(q0 - q1) <= 1e-12 * np.linalg.norm(q1)
+    assert np.linalg.norm(k0 - k1) <= 1e-12 * np.linalg.norm(k1)
+    j0, j1 = (np.array(s.jacobian) for s in states)
+    assert np.linalg.norm(j0 - j1) <= 1e-10 * np.linalg.norm(j1)
+    assert np.allclose(states[0].effector_position, states[1].effector_position, atol=1e-12)
