@@ -250,8 +250,34 @@ def _reduce(
     progress: Progress | None,
     snapshots: str | Path | None,
 ) -> ReducedBasis:
-    check_law(scene)
     t0 = time.perf_counter()
+    robot, snap, info = sample_scene(scene, options, progress, snapshots)
+    basis = build_from_snapshots(scene, robot, snap, options, progress, t0)
+    basis.info.update(info)
+    return basis
+
+
+def sample_scene(
+    scene: Scene,
+    options: ReduceOptions,
+    progress: Progress | None = None,
+    snapshots: str | Path | None = None,
+) -> tuple[Robot, Snapshots, dict]:
+    """The first half of a reduction: the full model and its snapshots (`sampled_snapshots`).
+
+    Returns the robot, the snapshots, and what a model's info records of them (the file,
+    whether it was read, the sampling's wall time).
+
+    Raises
+    ------
+    SceneError
+        If the scene's law is not the corotational one, or `snapshots` was sampled for
+        another model or with other sampling settings.
+    """
+    if scene.law != "corotational":
+        raise SceneError(
+            f"{scene.path}: reduction supports the corotational law, not {scene.law!r}"
+        )
     robot = Robot(scene)
     snap, seconds, loaded = sampled_snapshots(
         scene,
@@ -260,26 +286,12 @@ def _reduce(
         snapshots,
         (lambda i, n: progress("sampling", i, n)) if progress else None,
     )
-    basis = build_from_snapshots(scene, robot, snap, options, progress, t0)
-    basis.info.update(snapshot_info(snapshots, loaded, seconds))
-    return basis
-
-
-def check_law(scene: Scene) -> None:
-    """Refuse a scene whose law the reduction does not support (raises SceneError)."""
-    if scene.law != "corotational":
-        raise SceneError(
-            f"{scene.path}: reduction supports the corotational law, not {scene.law!r}"
-        )
-
-
-def snapshot_info(path: str | Path | None, loaded: bool, sample_seconds: float) -> dict:
-    """What a model's info records of its snapshots: the file, whether read, their cost."""
-    return {
-        "snapshots_file": None if path is None else str(path),
+    info = {
+        "snapshots_file": None if snapshots is None else str(snapshots),
         "snapshots_loaded": bool(loaded),
-        "sample_seconds": float(sample_seconds),
+        "sample_seconds": float(seconds),
     }
+    return robot, snap, info
 
 
 def build_from_snapshots(

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from softservo.reduction import robot
-from softservo.reduction.basis_file import is_local_file
+from softservo.reduction.basis_file import check_fingerprint, is_local_file, load_basis
+from softservo.reduction.fingerprint import scene_fingerprint
 from softservo.reduction.local_robot import LocalReducedRobot, load_local_reduced
 from softservo.reduction.robot import ReducedRobot
 from softservo.scene import Scene
@@ -27,6 +27,9 @@ def load_reduced(scene: Scene, path: str | Path | None = None) -> ReducedRobot |
     file = Path(path) if path is not None else scene.reduction_file
     if file is None:
         raise SceneError(f"{scene.path}: no [reduction] file given")
+    label = str(scene.path or scene.name)
     if is_local_file(file):
-        return load_local_reduced(scene, file, str(scene.path or scene.name))
-    return robot.load_reduced(scene, file)
+        return load_local_reduced(scene, file, label)
+    basis = load_basis(file)
+    check_fingerprint(basis, scene_fingerprint(scene, scene.load_mesh()), file, label)
+    return ReducedRobot(scene, basis)

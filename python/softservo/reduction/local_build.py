@@ -21,14 +21,12 @@ from softservo.reduction.build import (
     Progress,
     ReduceOptions,
     build_from_snapshots,
-    check_law,
     pod_basis,
-    snapshot_info,
+    sample_scene,
 )
 from softservo.reduction.local_file import LocalBasis
 from softservo.reduction.regions import region_centres, region_members
 from softservo.reduction.sampling import Snapshots
-from softservo.reduction.snapshot_file import sampled_snapshots
 from softservo.robot import Robot
 from softservo.scene import Scene
 
@@ -101,17 +99,9 @@ def reduce_scene_local(
     options = options if options is not None else ReduceOptions()
     local = local if local is not None else LocalOptions()
     with single_blas_thread():
-        check_law(scene)
-        robot = Robot(scene)
-        snap, seconds, loaded = sampled_snapshots(
-            scene,
-            robot,
-            options,
-            snapshots,
-            (lambda i, n: progress("sampling", i, n)) if progress else None,
-        )
-        out = build_local(scene, robot, snap, options, local, progress, seconds)
-        out.info.update(snapshot_info(snapshots, loaded, seconds))
+        robot, snap, info = sample_scene(scene, options, progress, snapshots)
+        out = build_local(scene, robot, snap, options, local, progress, info["sample_seconds"])
+        out.info.update(info)
         return out
 
 

@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from softservo import _fem
-from softservo.reduction.basis_file import ReducedBasis, check_fingerprint, load_basis
-from softservo.reduction.fingerprint import scene_fingerprint
+from softservo.reduction.basis_file import ReducedBasis
 from softservo.scene import Scene
-from softservo.toml_check import SceneError
 
 
 def reduced_core(basis: ReducedBasis) -> _fem.ReducedModel:
@@ -173,22 +170,3 @@ class ReducedRobot:
     def spawn(self) -> ReducedRobot:
         """A new robot sharing this one's reduced model, with its own state."""
         return ReducedRobot(self.scene, self.basis, core=self.core)
-
-
-def load_reduced(scene: Scene, path: str | Path | None = None) -> ReducedRobot:
-    """The reduced robot of a scene from its ``[reduction] file`` (or `path`).
-
-    Raises
-    ------
-    SceneError
-        If the file is missing or unreadable, or was built for another mesh, material, set
-        of fixed nodes, gravity, cables or effectors.
-    """
-    file = Path(path) if path is not None else scene.reduction_file
-    if file is None:
-        raise SceneError(f"{scene.path}: no [reduction] file given")
-    basis = load_basis(file)
-    check_fingerprint(
-        basis, scene_fingerprint(scene, scene.load_mesh()), file, str(scene.path or scene.name)
-    )
-    return ReducedRobot(scene, basis)
