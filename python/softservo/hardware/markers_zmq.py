@@ -43,7 +43,8 @@ class ZmqMarkers:
         self._new = False
 
     def _receive(self, timeout: float) -> None:
-        assert self._subscriber is not None
+        if self._subscriber is None:
+            raise RuntimeError("ZmqMarkers used before open")
         frame = self._subscriber.receive(timeout_s=timeout)
         if frame is not None:
             self._frame, self._new = frame, True
@@ -55,8 +56,6 @@ class ZmqMarkers:
         Waits up to ``wait_s`` for a frame that arrives after the last `mark` (the last
         command): the newest one before it shows the robot before that command.
         """
-        if self._subscriber is None:
-            raise RuntimeError("ZmqMarkers.read before open")
         deadline = time.monotonic() + wait_s
         self._receive(0.0)
         while not self._new and (remaining := deadline - time.monotonic()) > 0:
