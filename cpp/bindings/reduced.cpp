@@ -86,6 +86,24 @@ py::dict stats_dict(const fem::ReducedStats& s) {
 
 void define_reduced(py::module_& m) {
   using Release = py::call_guard<py::gil_scoped_release>;
+  m.def(
+      "small_cholesky_solve",
+      [](const Array& a, const Array& b) -> py::object {
+        const auto ai = a.request(), bi = b.request();
+        if (ai.ndim != 2 || ai.shape[0] != ai.shape[1] || bi.ndim != 2 ||
+            bi.shape[0] != ai.shape[0]) {
+          throw fem::InputError("small_cholesky_solve: A must be (n, n) and B (n, m)");
+        }
+        const fem::MatX A = row_major(a, ai.shape[0], ai.shape[0], "A");
+        fem::MatX B = row_major(b, bi.shape[0], bi.shape[1], "B");
+        fem::SmallCholesky llt;
+        if (!llt.compute(A)) return py::none();
+        llt.solve_in_place(B);
+        return matrix_array(B);
+      },
+      py::arg("a"), py::arg("b"), R"doc(
+A^-1 B by the reduced model's small Cholesky kernels (the lower triangle of A is read), or
+None when A is not positive definite. For tests of those kernels.)doc");
   py::class_<fem::ReducedModel, std::shared_ptr<fem::ReducedModel>>(m, "ReducedModel", R"doc(
 Immutable reduced-order model: per sampled element the map A_e (vec F = vec I + A_e q) and
 its ECSW weight times volume, the reduced gravity load, cables and effectors as embedded

@@ -84,23 +84,29 @@ bool factor_tangent(const ReducedModel& m, ReducedState& st) {
     }
   };
   assemble();
-  st.llt.compute(st.Kt);
+  bool factored = st.llt.compute(st.Kt);
   st.stats.tangent_consistent = st.settings.tangent != TangentKind::FixedRotation;
-  if (st.llt.info() != Eigen::Success && st.settings.tangent != TangentKind::FixedRotation) {
+  if (!factored && st.settings.tangent != TangentKind::FixedRotation) {
     // element_FR holds the state of the last force pass: q itself.
     reduced_passes::tangent(m, st, TangentKind::FixedRotation);
     st.q_tangent = st.q;
     st.tangent_current = true;
     assemble();
-    st.llt.compute(st.Kt);
+    factored = st.llt.compute(st.Kt);
     st.stats.tangent_consistent = false;
   }
-  if (st.llt.info() != Eigen::Success) {
+  if (!factored) {
     throw ConvergenceError("reduced model: the tangent stiffness is not positive definite", 0);
   }
   st.factored_lambda = st.lambda;
   st.factor_current = true;
   return true;
+}
+
+// Y = K^-1 Ha^T, the static responses to unit cable tensions, from the current factor.
+void solve_responses(ReducedState& st) {
+  st.Y = st.Ha.transpose();
+  st.llt.solve_in_place(st.Y);
 }
 
 // The consistent tangent at q (from the force pass of q kept in element_FR).
@@ -177,7 +183,7 @@ void update_compliance(const ReducedModel& m, ReducedState& st) {
     const double reuse = st.settings.tangent_reuse * st.q.norm();
     if (!(moved <= reuse)) tangent_at_q(m, st);
   }
-  if (factor_tangent(m, st)) st.Y = st.llt.solve(st.Ha.transpose());  // K^-1 Ha^T
+  if (factor_tangent(m, st)) solve_responses(st);
   st.Waa.noalias() = st.Ha.lazyProduct(st.Y);
   st.Wea.noalias() = m.effector_map.lazyProduct(st.Y);
   const Eigen::LDLT<MatX> waa(st.Waa);
@@ -216,9 +222,9 @@ void newton(const ReducedModel& m, ReducedState& st) {
     }
     if (it > 0 && !st.tangent_current) tangent_at_q(m, st);
     // The first iteration usually finds the factor and K^-1 Ha^T of the last equilibrium.
-    if (factor_tangent(m, st)) st.Y = st.llt.solve(st.Ha.transpose());
-    st.residual = m.gravity - st.f_int;
-    st.dq0 = st.llt.solve(st.residual);
+    if (factor_tangent(m, st)) solve_responses(st);
+    st.dq0 = m.gravity - st.f_int;
+    st.llt.solve_in_place(st.dq0);
     st.W.noalias() = st.Ha.lazyProduct(st.Y);
     st.lam = step_tensions(m, st, st.W, st.dq0);
     st.dq = st.dq0;

@@ -9,13 +9,13 @@
 // (corotational_twist). Cables and effectors are embedded points p = p_rest + B q.
 #pragma once
 
-#include <Eigen/Cholesky>
 #include <Eigen/Geometry>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "fem/corotational.hpp"
+#include "fem/small_cholesky.hpp"
 #include "fem/types.hpp"
 
 namespace fem {
@@ -136,7 +136,7 @@ struct ReducedState {
   MatX fl;  // f_int per lane of the force pass (4 x padded_modes)
   // The element part of K per accumulator lane (4 or 8 x padded_modes^2, column j P + i: K(i, j)).
   MatX Kl;
-  Eigen::LLT<MatX> llt;
+  SmallCholesky llt;
   // llt holds K + sum_c lambda_c d^2 L_c/dq^2 for the current K, cable Hessians and
   // factored_lambda (then the first Newton iteration of the next solve reuses it).
   bool factor_current = false;
