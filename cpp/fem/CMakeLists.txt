@@ -28,3 +28,12 @@ if(SOFTSERVO_NATIVE)
   target_compile_options(fem PUBLIC -march=native -mno-avx512f -ffp-contract=fast)
 endif()
 target_compile_definitions(fem PUBLIC EIGEN_NO_DEBUG)
+# The reduced model's eight-lane force pass: reduced_lanes8.cpp alone is compiled for AVX-512F
+# (no Eigen in it, see its header) and runs only where the CPU has it (run-time check), native
+# or portable build alike.
+include(CheckCXXCompilerFlag)
+check_cxx_compiler_flag(-mavx512f SOFTSERVO_CXX_HAS_MAVX512F)
+if(SOFTSERVO_CXX_HAS_MAVX512F AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
+  set_source_files_properties(reduced_lanes8.cpp PROPERTIES COMPILE_OPTIONS -mavx512f)
+  target_compile_definitions(fem PRIVATE FEM_HAVE_LANES8=1)
+endif()

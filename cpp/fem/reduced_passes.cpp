@@ -8,6 +8,7 @@
 
 #include "fem/corotational.hpp"
 #include "fem/elements_lanes.hpp"
+#include "fem/reduced_lanes8.hpp"
 #include "fem/rotation.hpp"
 
 namespace fem::reduced_passes {
@@ -302,6 +303,67 @@ bool cpu_has_avx512() { return false; }
 // Accumulator lanes per entry of K in st.Kl: 8 with AVX-512, else 4.
 int kl_lanes(const ReducedState& st) { return st.settings.avx512 && cpu_has_avx512() ? 8 : 4; }
 
+// The force side in eight lanes (reduced_lanes8.cpp, two blocks at a time) with AVX-512, under
+// the same switch as the rank-4 updates; else force_block's four.
+#if defined(FEM_REDUCED_AVX512) && defined(FEM_HAVE_LANES8)
+bool eight_lanes(const ReducedState& st) { return kl_lanes(st) == 8; }
+
+// lanes8::PolarFallback: polar_rotation for the lanes where the eight-lane iteration gave up, as
+// force_block does it.
+void polar_fallback(unsigned lanes, const double* F, double* q, double* R) {
+  for (int l = 0; l < 8; ++l) {
+    if (!(lanes >> l & 1u)) continue;
+    Mat3 Fl, Rl;
+    for (int k = 0; k < 9; ++k) Fl(k % 3, k / 3) = F[8 * k + l];
+    Eigen::Quaterniond start(q[l], q[8 + l], q[16 + l], q[24 + l]);
+    polar_rotation(Fl, start, Rl);  // det F > 0 here; from the original warm start
+    q[l] = start.w();
+    q[8 + l] = start.x();
+    q[16 + l] = start.y();
+    q[24 + l] = start.z();
+    for (int k = 0; k < 9; ++k) R[8 * k + l] = Rl(k % 3, k / 3);
+  }
+}
+
+// force_block for blocks b and b + 1 (`two`), or b alone: lanes8::force_pair on the state's
+// columns. Returns the first inverted element, or -1.
+int force_pair(const ReducedModel& m, ReducedState& st, int b, bool two) {
+  lanes8::ForcePair p;
+  p.maps[0] = block_maps(m, b);
+  p.maps[1] = two ? block_maps(m, b + 1) : nullptr;
+  p.weights = m.element_weights4.data() + 4 * b;
+  p.rotation[0] = st.rotation.col(b).data();
+  p.rotation[1] = two ? st.rotation.col(b + 1).data() : nullptr;
+  p.fr[0] = st.element_FR.col(b).data();
+  p.fr[1] = two ? st.element_FR.col(b + 1).data() : nullptr;
+  p.fl = st.fl.data();
+  p.qp = st.qp.data();
+  p.padded_modes = m.padded_modes;
+  p.mu = m.mu;
+  p.lambda = m.lambda;
+  p.valid = (1u << std::min(8, m.n_elements - 4 * b)) - 1;
+  p.fallback = polar_fallback;
+  const unsigned inverted = lanes8::force_pair(p);
+  return inverted ? 4 * b + __builtin_ctz(inverted) : -1;
+}
+#else
+bool eight_lanes(const ReducedState&) { return false; }
+int force_pair(const ReducedModel&, ReducedState&, int, bool) { return -1; }
+#endif
+
+// Forces of blocks b0 .. b0 + count - 1 (pairs in eight lanes, else one by one; a chunk of the
+// fused pass holds whole pairs but the last). Returns the first inverted element, or -1.
+static_assert(kTangentBlocks % 2 == 0, "pairs of blocks must not straddle chunks");
+int force_blocks(const ReducedModel& m, ReducedState& st, int b0, int count) {
+  const bool eight = eight_lanes(st);
+  const int end = b0 + count;
+  for (int b = b0; b < end; b += eight ? 2 : 1) {
+    const int bad = eight ? force_pair(m, st, b, b + 1 < end) : force_block(m, st, b);
+    if (bad >= 0) return bad;
+  }
+  return -1;
+}
+
 // The chunk's products added to st.Kl, or (first) written over it: the tiles of the first chunk
 // cover every entry finish_tangent reads, so st.Kl needs no zeroing.
 void update_chunk(ReducedState& st, int P, int slots, bool first) {
@@ -318,7 +380,7 @@ void start_forces(const ReducedModel& m, ReducedState& st, const VecX& q) {
   ++st.stats.force_evaluations;
   st.qp.setZero(m.padded_modes);
   st.qp.head(m.modes) = q;
-  st.fl.setZero(4, m.padded_modes);
+  st.fl.setZero(eight_lanes(st) ? 8 : 4, m.padded_modes);
 }
 
 // f_int from the lanes' sums.
@@ -361,10 +423,8 @@ void finish_tangent(const ReducedModel& m, ReducedState& st) {
 
 int forces(const ReducedModel& m, ReducedState& st, const VecX& q) {
   start_forces(m, st, q);
-  for (int b = 0; b < m.n_blocks; ++b) {
-    const int bad = force_block(m, st, b);
-    if (bad >= 0) return bad;
-  }
+  const int bad = force_blocks(m, st, 0, m.n_blocks);
+  if (bad >= 0) return bad;
   finish_forces(m, st);
   return -1;
 }
@@ -384,10 +444,8 @@ int forces_and_tangent(const ReducedModel& m, ReducedState& st, const VecX& q, T
   start_tangent(m, st);
   for (int b0 = 0; b0 < m.n_blocks; b0 += kTangentBlocks) {
     const int slots = std::min(kTangentBlocks, m.n_blocks - b0);
-    for (int s = 0; s < slots; ++s) {
-      const int bad = force_block(m, st, b0 + s);
-      if (bad >= 0) return bad;
-    }
+    const int bad = force_blocks(m, st, b0, slots);
+    if (bad >= 0) return bad;
     for (int s = 0; s < slots; ++s) block_columns(m, st, b0 + s, s, kind);
     update_chunk(st, m.padded_modes, slots, b0 == 0);
   }

@@ -143,3 +143,56 @@ def test_the_avx2_and_avx512_rank_updates_agree(reduced, remainder):
     j0, j1 = (np.array(s.jacobian) for s in states)
     assert np.linalg.norm(j0 - j1) <= 1e-10 * np.linalg.norm(j1)
     assert np.allclose(states[0].effector_position, states[1].effector_position, atol=1e-12)
+
+
+def cpu_has_avx512f() -> bool:
+    """Whether the CPU has AVX-512F (Linux's /proc/cpuinfo; False where it cannot be read)."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            return any(line.startswith("flags") and " avx512f" in line for line in f)
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not cpu_has_avx512f(), reason="no AVX-512F: the four-lane path only")
+@pytest.mark.parametrize("short", [0, 3, 5])
+def test_the_eight_and_four_lane_passes_agree_along_the_circle(reduced, short):
+    """``avx512 = True`` runs the force side two blocks (eight elements) at a time in AVX-512
+    lanes, and the rank-4 updates eight wide; ``False`` the four-lane path. Along 300 circle
+    steps of the benchmark the effector, J and q agree to rounding, and so do the force and
+    tangent passes at the last state: on whole pairs of blocks (``short`` 0), a last pair whose
+    second block holds one element (3), and a last block alone with three (5)."""
+    from softservo.bench import INCREMENT, RTOL, circle_command, commands
+
+    n_elements = 8 * (reduced.n_sampled_elements // 8) - short
+    model = sub_model(reduced.basis, n_elements)
+    assert model.n_elements == n_elements
+    eight, four = (_fem.ReducedState(model) for _ in range(2))
+    four.avx512 = False
+    start = circle_command(0.0, 4)
+    n_ramp = int(np.ceil(np.abs(start).max() / INCREMENT))
+    ramp = [s * start for s in np.linspace(0.0, 1.0, n_ramp + 1)[1:]]
+    worst = {"effector": 0.0, "J": 0.0, "q": 0.0}
+    for k, cmd in enumerate(ramp + list(commands(4, 300))):
+        for state in (eight, four):
+            state.rtol = RTOL
+            state.set_cable_displacement(cmd)
+        if k < len(ramp):
+            continue
+        for name, a, b in (
+            ("effector", eight.effector_position, four.effector_position),
+            ("J", eight.jacobian, four.jacobian),
+            ("q", eight.q, four.q),
+        ):
+            a, b = np.asarray(a), np.asarray(b)
+            worst[name] = max(worst[name], np.linalg.norm(a - b) / np.linalg.norm(b))
+    assert max(worst.values()) <= 1e-13, worst
+    assert eight.stats["iterations"] == four.stats["iterations"]
+    q = np.array(four.q) * 1.5  # off the equilibrium: every element's rotation moves
+    f8, f4 = eight.internal_forces_at(q), four.internal_forces_at(q)
+    assert np.linalg.norm(f8 - f4) <= 1e-13 * np.linalg.norm(f4)
+    for state in (eight, four):
+        state.tangent_reuse = 0.0
+        state.set_cable_displacement(np.array([4e-3, 1e-3, 0.0, 2e-3]))
+    (k8, _), (k4, _) = eight.tangent_stiffness, four.tangent_stiffness
+    assert np.linalg.norm(k8 - k4) <= 1e-13 * np.linalg.norm(k4)

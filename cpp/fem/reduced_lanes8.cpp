@@ -1,0 +1,261 @@
+// Eight-lane force pass of the reduced model (see reduced_lanes8.hpp for why this unit alone is
+// compiled with -mavx512f and includes neither Eigen nor the standard library). The arithmetic
+// is reduced_passes.cpp's force_block line for line, on __m512d with GCC/Clang's vector
+// operators (so -ffp-contract gives the same fused multiply-adds as the four-lane code);
+// comparisons and selections are AVX-512 mask intrinsics.
+#include "fem/reduced_lanes8.hpp"
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && defined(__AVX512F__)
+// GCC 12 warns falsely on the self-initialised __Y of _mm512_undefined_pd(), which many
+// intrinsics use inside: silenced for the header's lines only.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#include <immintrin.h>
+#pragma GCC diagnostic pop
+
+namespace fem::lanes8 {
+namespace {
+
+using V = __m512d;
+using M = __mmask8;
+
+inline V splat(double x) { return _mm512_set1_pd(x); }
+inline V load(const double* p) { return _mm512_loadu_pd(p); }
+// Lanes 0-3 from lo, 4-7 from hi.
+inline V load2(const double* lo, const double* hi) {
+  return _mm512_insertf64x4(_mm512_castpd256_pd512(_mm256_loadu_pd(lo)), _mm256_loadu_pd(hi), 1);
+}
+inline void store2(double* lo, double* hi, V v) {
+  _mm256_storeu_pd(lo, _mm512_castpd512_pd256(v));
+  _mm256_storeu_pd(hi, _mm512_extractf64x4_pd(v, 1));
+}
+// The low (high) 256-bit halves of a and b side by side.
+inline V lows(V a, V b) { return _mm512_shuffle_f64x2(a, b, 0x44); }
+inline V highs(V a, V b) { return _mm512_shuffle_f64x2(a, b, 0xEE); }
+inline M gt0(V a) { return _mm512_cmp_pd_mask(a, _mm512_setzero_pd(), _CMP_GT_OQ); }
+// m ? a : b per lane.
+inline V select(M m, V a, V b) { return _mm512_mask_blend_pd(m, b, a); }
+
+struct Mat3V {
+  V a[3][3];
+};
+
+inline Mat3V transpose_times(const Mat3V& A, const Mat3V& B) {
+  Mat3V C;
+  for (int i = 0; i < 3; ++i) {
+    for (int k = 0; k < 3; ++k)
+      C.a[i][k] = A.a[0][i] * B.a[0][k] + A.a[1][i] * B.a[1][k] + A.a[2][i] * B.a[2][k];
+  }
+  return C;
+}
+
+inline Mat3V rotation_of(V w, V x, V y, V z) {
+  Mat3V R;
+  R.a[0][0] = 1.0 - 2.0 * (y * y + z * z);
+  R.a[0][1] = 2.0 * (x * y - z * w);
+  R.a[0][2] = 2.0 * (x * z + y * w);
+  R.a[1][0] = 2.0 * (x * y + z * w);
+  R.a[1][1] = 1.0 - 2.0 * (x * x + z * z);
+  R.a[1][2] = 2.0 * (y * z - x * w);
+  R.a[2][0] = 2.0 * (x * z - y * w);
+  R.a[2][1] = 2.0 * (y * z + x * w);
+  R.a[2][2] = 1.0 - 2.0 * (x * x + y * y);
+  return R;
+}
+
+// lanes::consistent_twist.
+inline void consistent_twist(double lambda, double mu, const Mat3V& F, const Mat3V& R, V D[3][3]) {
+  const Mat3V A = transpose_times(R, F);
+  const V s00 = A.a[0][0], s11 = A.a[1][1], s22 = A.a[2][2];
+  const V s01 = 0.5 * (A.a[0][1] + A.a[1][0]), s02 = 0.5 * (A.a[0][2] + A.a[2][0]);
+  const V s12 = 0.5 * (A.a[1][2] + A.a[2][1]);
+  const V tr = s00 + s11 + s22;
+  const V m00 = tr - s00, m11 = tr - s11, m22 = tr - s22;
+  const V m01 = -s01, m02 = -s02, m12 = -s12;
+  const V c00 = m11 * m22 - m12 * m12, c01 = m02 * m12 - m01 * m22;
+  const V c02 = m01 * m12 - m02 * m11, c11 = m00 * m22 - m02 * m02;
+  const V c12 = m01 * m02 - m00 * m12, c22 = m00 * m11 - m01 * m01;
+  const V det = m00 * c00 + m01 * c01 + m02 * c02;
+  const V c = (lambda * (tr - 3.0) - 2.0 * mu) / det;
+  D[0][0] = c * c00;
+  D[1][1] = c * c11;
+  D[2][2] = c * c22;
+  D[0][1] = D[1][0] = c * c01;
+  D[0][2] = D[2][0] = c * c02;
+  D[1][2] = D[2][1] = c * c12;
+}
+
+// reduced_passes' polar_lanes in eight lanes: returns the lanes where the iteration gave up.
+M polar_lanes(const Mat3V& F, V& qw, V& qx, V& qy, V& qz, Mat3V& R) {
+  R = rotation_of(qw, qx, qy, qz);
+  M active = 0xFF, gave_up = 0;
+  const V one = splat(1.0);
+  for (int it = 0; it < 8; ++it) {
+    const Mat3V A = transpose_times(R, F);
+    const V a0 = A.a[2][1] - A.a[1][2], a1 = A.a[0][2] - A.a[2][0], a2 = A.a[1][0] - A.a[0][1];
+    const V tr = A.a[0][0] + A.a[1][1] + A.a[2][2];
+    const V m00 = tr - A.a[0][0], m11 = tr - A.a[1][1], m22 = tr - A.a[2][2];
+    const V m01 = -0.5 * (A.a[0][1] + A.a[1][0]), m02 = -0.5 * (A.a[0][2] + A.a[2][0]);
+    const V m12 = -0.5 * (A.a[1][2] + A.a[2][1]);
+    const V c00 = m11 * m22 - m12 * m12, c01 = m02 * m12 - m01 * m22;
+    const V c02 = m01 * m12 - m02 * m11, c11 = m00 * m22 - m02 * m02;
+    const V c12 = m01 * m02 - m00 * m12, c22 = m00 * m11 - m01 * m01;
+    const V det = m00 * c00 + m01 * c01 + m02 * c02;
+    const M good = gt0(m00) & gt0(c22) & gt0(det);
+    gave_up = gave_up | (active & ~good);
+    active = active & good;
+    if (!active) return gave_up;
+    const V inv = _mm512_maskz_div_pd(active, one, det);
+    const V w0 = inv * (c00 * a0 + c01 * a1 + c02 * a2);
+    const V w1 = inv * (c01 * a0 + c11 * a1 + c12 * a2);
+    const V w2 = inv * (c02 * a0 + c12 * a1 + c22 * a2);
+    const V h0 = 0.5 * w0, h1 = 0.5 * w1, h2 = 0.5 * w2;
+    const V nw = qw - qx * h0 - qy * h1 - qz * h2;
+    const V nx = qx + qw * h0 + qy * h2 - qz * h1;
+    const V ny = qy + qw * h1 + qz * h0 - qx * h2;
+    const V nz = qz + qw * h2 + qx * h1 - qy * h0;
+    const V s = one / _mm512_sqrt_pd(nw * nw + nx * nx + ny * ny + nz * nz);
+    qw = select(active, nw * s, qw);
+    qx = select(active, nx * s, qx);
+    qy = select(active, ny * s, qy);
+    qz = select(active, nz * s, qz);
+    R = rotation_of(qw, qx, qy, qz);
+    const V step = w0 * w0 + w1 * w1 + w2 * w2;
+    active = active & ~_mm512_cmp_pd_mask(step, splat(1e-10), _CMP_LT_OQ);
+    if (!active) return gave_up;
+  }
+  return gave_up | active;
+}
+
+// vec F - vec I = A_e q of the pair, f[k] lane l. Within a block the maps of a mode are
+// 36 contiguous values, entry k of lane l at 4 k + l: one 512-bit load covers entries k, k + 1
+// of its four lanes, so the sums run on those (4 + 4 + 1 FMAs a mode for the pair) and are
+// regrouped by entry once at the end.
+template <bool kTwo>
+void strain(const ForcePair& p, V f[9]) {
+  V s0[4], s1[4], s8 = _mm512_setzero_pd();
+  for (int j = 0; j < 4; ++j) s0[j] = s1[j] = _mm512_setzero_pd();
+  const double* A0 = p.maps[0];
+  const double* A1 = kTwo ? p.maps[1] : nullptr;
+  for (int i = 0; i < p.padded_modes; ++i) {
+    const V qi = splat(p.qp[i]);
+    const double* a = A0 + 36 * i;
+    for (int j = 0; j < 4; ++j) s0[j] += load(a + 8 * j) * qi;
+    if (kTwo) {
+      const double* c = A1 + 36 * i;
+      for (int j = 0; j < 4; ++j) s1[j] += load(c + 8 * j) * qi;
+      s8 += load2(a + 32, c + 32) * qi;
+    } else {
+      s8 += _mm512_maskz_loadu_pd(0x0F, a + 32) * qi;
+    }
+  }
+  for (int j = 0; j < 4; ++j) {
+    f[2 * j] = lows(s0[j], s1[j]);
+    f[2 * j + 1] = highs(s0[j], s1[j]);
+  }
+  f[8] = s8;
+}
+
+// f_i += A_e(:, i)^T w P per lane: per block, entries (k, k + 1) of the maps against the same
+// entries of wP, the two halves added, then entry 8 of both blocks.
+template <bool kTwo>
+void accumulate(const ForcePair& p, const V wP[9]) {
+  V w0[4], w1[4];
+  for (int j = 0; j < 4; ++j) {
+    w0[j] = lows(wP[2 * j], wP[2 * j + 1]);
+    w1[j] = highs(wP[2 * j], wP[2 * j + 1]);
+  }
+  const double* A0 = p.maps[0];
+  const double* A1 = kTwo ? p.maps[1] : nullptr;
+  for (int i = 0; i < p.padded_modes; ++i) {
+    const double* a = A0 + 36 * i;
+    V acc0 = load(a) * w0[0], acc1 = _mm512_setzero_pd(), e8;
+    for (int j = 1; j < 4; ++j) acc0 += load(a + 8 * j) * w0[j];
+    if (kTwo) {
+      const double* c = A1 + 36 * i;
+      acc1 = load(c) * w1[0];
+      for (int j = 1; j < 4; ++j) acc1 += load(c + 8 * j) * w1[j];
+      e8 = load2(a + 32, c + 32) * wP[8];
+    } else {
+      e8 = _mm512_maskz_loadu_pd(0x0F, a + 32) * wP[8];
+    }
+    double* fl = p.fl + 8 * i;
+    _mm512_storeu_pd(fl, load(fl) + ((lows(acc0, acc1) + highs(acc0, acc1)) + e8));
+  }
+}
+
+template <bool kTwo>
+unsigned force_pair_impl(const ForcePair& p) {
+  V f[9];
+  strain<kTwo>(p, f);
+  Mat3V F;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) F.a[i][j] = i == j ? f[i + 3 * j] + 1.0 : f[i + 3 * j];
+  }
+  const V det = F.a[0][0] * (F.a[1][1] * F.a[2][2] - F.a[1][2] * F.a[2][1]) -
+                F.a[0][1] * (F.a[1][0] * F.a[2][2] - F.a[1][2] * F.a[2][0]) +
+                F.a[0][2] * (F.a[1][0] * F.a[2][1] - F.a[1][1] * F.a[2][0]);
+  const M inverted = _mm512_cmp_pd_mask(det, _mm512_setzero_pd(), _CMP_NGT_UQ) & p.valid;
+  if (inverted) return inverted;
+  // Padding lanes of a missing second block: the identity as warm start, stores into scratch.
+  double rot_pad[16] = {1, 1, 1, 1}, fr_pad[108];
+  double* rot1 = kTwo ? p.rotation[1] : rot_pad;
+  double* fr1 = kTwo ? p.fr[1] : fr_pad;
+  double* rot0 = p.rotation[0];
+  V qw = load2(rot0, rot1), qx = load2(rot0 + 4, rot1 + 4);
+  V qy = load2(rot0 + 8, rot1 + 8), qz = load2(rot0 + 12, rot1 + 12);
+  const V start[4] = {qw, qx, qy, qz};
+  Mat3V R;
+  const M gave_up = polar_lanes(F, qw, qx, qy, qz, R) & p.valid;
+  if (gave_up) {
+    alignas(64) double Fb[72], qb[32], Rb[72];
+    for (int k = 0; k < 9; ++k) _mm512_store_pd(Fb + 8 * k, F.a[k % 3][k / 3]);
+    // The gave-up lanes from their original warm start.
+    const V q[4] = {select(gave_up, start[0], qw), select(gave_up, start[1], qx),
+                    select(gave_up, start[2], qy), select(gave_up, start[3], qz)};
+    for (int c = 0; c < 4; ++c) _mm512_store_pd(qb + 8 * c, q[c]);
+    for (int k = 0; k < 9; ++k) _mm512_store_pd(Rb + 8 * k, R.a[k % 3][k / 3]);
+    p.fallback(gave_up, Fb, qb, Rb);
+    qw = _mm512_load_pd(qb);
+    qx = _mm512_load_pd(qb + 8);
+    qy = _mm512_load_pd(qb + 16);
+    qz = _mm512_load_pd(qb + 24);
+    for (int k = 0; k < 9; ++k) R.a[k % 3][k / 3] = _mm512_load_pd(Rb + 8 * k);
+  }
+  store2(rot0, rot1, qw);
+  store2(rot0 + 4, rot1 + 4, qx);
+  store2(rot0 + 8, rot1 + 8, qy);
+  store2(rot0 + 12, rot1 + 12, qz);
+  V D[3][3];
+  consistent_twist(p.lambda, p.mu, F, R, D);
+  V tr = splat(-3.0);
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) tr += R.a[i][j] * F.a[i][j];
+  }
+  const V w = kTwo ? load(p.weights) : _mm512_maskz_loadu_pd(0x0F, p.weights);
+  const V lt = p.lambda * tr;
+  double *fr0 = p.fr[0], *fr1w = fr1;
+  V wP[9];
+  for (int j = 0; j < 3; ++j) {
+    for (int i = 0; i < 3; ++i) {
+      const int k = i + 3 * j;
+      store2(fr0 + 4 * k, fr1w + 4 * k, F.a[i][j]);
+      store2(fr0 + 4 * (9 + k), fr1w + 4 * (9 + k), R.a[i][j]);
+      store2(fr0 + 4 * (18 + k), fr1w + 4 * (18 + k), D[i][j]);
+      wP[k] = w * (2.0 * p.mu * (F.a[i][j] - R.a[i][j]) + lt * R.a[i][j]);
+    }
+  }
+  accumulate<kTwo>(p, wP);
+  return 0;
+}
+
+}  // namespace
+
+unsigned force_pair(const ForcePair& p) {
+  return p.maps[1] ? force_pair_impl<true>(p) : force_pair_impl<false>(p);
+}
+
+}  // namespace fem::lanes8
+
+#endif
