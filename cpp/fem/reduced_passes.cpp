@@ -444,9 +444,15 @@ int forces_and_tangent(const ReducedModel& m, ReducedState& st, const VecX& q, T
   start_tangent(m, st);
   for (int b0 = 0; b0 < m.n_blocks; b0 += kTangentBlocks) {
     const int slots = std::min(kTangentBlocks, m.n_blocks - b0);
-    const int bad = force_blocks(m, st, b0, slots);
-    if (bad >= 0) return bad;
-    for (int s = 0; s < slots; ++s) block_columns(m, st, b0 + s, s, kind);
+    // In eight lanes each pair's Z_e and W_e follow its forces, while its maps are in L1 (the
+    // fused pass 1-1.5% faster, measured); four lanes keep the chunk's forces first.
+    const int group = eight_lanes(st) ? 2 : slots;
+    for (int s = 0; s < slots; s += group) {
+      const int n = std::min(group, slots - s);
+      const int bad = force_blocks(m, st, b0 + s, n);
+      if (bad >= 0) return bad;
+      for (int t = s; t < s + n; ++t) block_columns(m, st, b0 + t, t, kind);
+    }
     update_chunk(st, m.padded_modes, slots, b0 == 0);
   }
   finish_forces(m, st);
