@@ -196,3 +196,31 @@ def test_the_eight_and_four_lane_passes_agree_along_the_circle(reduced, short):
         state.set_cable_displacement(np.array([4e-3, 1e-3, 0.0, 2e-3]))
     (k8, _), (k4, _) = eight.tangent_stiffness, four.tangent_stiffness
     assert np.linalg.norm(k8 - k4) <= 1e-13 * np.linalg.norm(k4)
+
+
+@pytest.mark.skipif(not cpu_has_avx512f(), reason="no AVX-512F: the four-lane path only")
+def test_the_eight_and_four_lane_passes_agree_far_from_rest(reduced):
+    """Random reduced coordinates up to large deformations, from the rest warm starts: where no
+    element is inverted the forces agree (lanes whose Newton-Cayley iteration gives up go
+    through polar_rotation's fallback in both paths); otherwise both name the same first
+    inverted element and det F."""
+    eight, four = reduced.spawn().state, reduced.spawn().state
+    four.avx512 = False
+    rng = np.random.default_rng(0)
+    outcomes = {"forces": 0, "inverted": 0}
+    for _ in range(120):
+        q = rng.normal(size=reduced.modes) * rng.uniform(0.01, 0.3)
+        results = []
+        for state in (eight, four):
+            try:
+                results.append(np.array(state.internal_forces_at(q)))
+            except _fem.InvertedElementError as error:
+                results.append(str(error))
+        f8, f4 = results
+        if isinstance(f4, str):
+            assert f8 == f4
+            outcomes["inverted"] += 1
+        else:
+            assert np.linalg.norm(f8 - f4) <= 1e-12 * np.linalg.norm(f4)
+            outcomes["forces"] += 1
+    assert min(outcomes.values()) >= 20, outcomes
