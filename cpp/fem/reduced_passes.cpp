@@ -341,7 +341,7 @@ int force_pair(const ReducedModel& m, ReducedState& st, int b, bool two) {
   p.padded_modes = m.padded_modes;
   p.mu = m.mu;
   p.lambda = m.lambda;
-  p.valid = (1u << std::min(8, m.n_elements - 4 * b)) - 1;
+  p.valid = (1u << std::min(two ? 8 : 4, m.n_elements - 4 * b)) - 1;
   p.fallback = polar_fallback;
   const unsigned inverted = lanes8::force_pair(p);
   return inverted ? 4 * b + __builtin_ctz(inverted) : -1;
