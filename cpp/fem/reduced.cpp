@@ -423,6 +423,8 @@ ReducedModel build_reduced_model(ReducedModel s) {
           S.transpose();
     }
   }
+  // The model's maps are the single-precision ones the passes read (see element_maps4).
+  s.element_maps = s.element_maps.cast<float>().cast<double>();
   s.K_const.setZero(r, r);
   for (int e = 0; e < s.n_elements; ++e) {
     const auto At = s.element_maps.middleCols(static_cast<Eigen::Index>(e) * 9, 9);
@@ -437,7 +439,7 @@ ReducedModel build_reduced_model(ReducedModel s) {
     for (int k = 0; k < 9; ++k) {
       for (int i = 0; i < r; ++i) {
         s.element_maps4((9 * i + k) * 4 + e % 4, e / 4) =
-            s.element_maps(i, static_cast<Eigen::Index>(9) * e + k);
+            static_cast<float>(s.element_maps(i, static_cast<Eigen::Index>(9) * e + k));
       }
     }
   }

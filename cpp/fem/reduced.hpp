@@ -43,12 +43,15 @@ struct ReducedModel {
   // The maps the passes read, interleaved by four elements: column b holds elements
   // 4 b .. 4 b + 3, entry A_e(k, i) at row (9 i + k) 4 + e % 4 (mode-major, then the 9 entries
   // of vec F, then the lane); modes past `modes` and lanes past n_elements are zero.
-  MatX element_maps4;     // (36 padded_modes) x n_blocks
-  VecX element_weights;   // w_e V_e (m^3)
-  VecX element_weights4;  // the same, padded with zeros to 4 n_blocks
-  int n_blocks = 0;       // ceil(n_elements / 4)
-  VecX gravity;           // V^T f_gravity (reduced, N m)
-  MatX K_const;           // sum_e w_e V_e 2 mu A_e^T A_e: the constant part of the tangent
+  // In single precision: the passes stream them from L2 two or three times a step, and the
+  // rounding is applied to the whole model (K_const, the forces and the tangent all come from
+  // the rounded maps; docs/reduction.md, "single-precision maps").
+  Eigen::MatrixXf element_maps4;  // (36 padded_modes) x n_blocks
+  VecX element_weights;           // w_e V_e (m^3)
+  VecX element_weights4;          // the same, padded with zeros to 4 n_blocks
+  int n_blocks = 0;               // ceil(n_elements / 4)
+  VecX gravity;                   // V^T f_gravity (reduced, N m)
+  MatX K_const;                   // sum_e w_e V_e 2 mu A_e^T A_e: the constant part of the tangent
   // Derived: every cable segment's constant map S = B_j - B_{j-1} (3 x r, B_{-1} = 0, segment j
   // from the pull point or attachment j - 1 to attachment j), transposed, side by side: columns
   // [3 g, 3 g + 3) for segment g, the cables' segments in order (r x 3 n_segments).

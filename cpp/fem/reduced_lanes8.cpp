@@ -22,7 +22,17 @@ using M = __mmask8;
 
 inline V splat(double x) { return _mm512_set1_pd(x); }
 inline V load(const double* p) { return _mm512_loadu_pd(p); }
+// Eight single-precision map entries as doubles.
+inline V load(const float* p) { return _mm512_cvtps_pd(_mm256_loadu_ps(p)); }
+// Four single-precision map entries into lanes 0-3, lanes 4-7 zero.
+inline V load_low(const float* p) {
+  return _mm512_maskz_cvtps_pd(0x0F, _mm256_castps128_ps256(_mm_loadu_ps(p)));
+}
 // Lanes 0-3 from lo, 4-7 from hi.
+inline V load2(const float* lo, const float* hi) {
+  return _mm512_cvtps_pd(
+      _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(lo)), _mm_loadu_ps(hi), 1));
+}
 inline V load2(const double* lo, const double* hi) {
   return _mm512_insertf64x4(_mm512_castpd256_pd512(_mm256_loadu_pd(lo)), _mm256_loadu_pd(hi), 1);
 }
@@ -136,18 +146,18 @@ template <bool kTwo>
 void strain(const ForcePair& p, V f[9]) {
   V s0[4], s1[4], s8 = _mm512_setzero_pd();
   for (int j = 0; j < 4; ++j) s0[j] = s1[j] = _mm512_setzero_pd();
-  const double* A0 = p.maps[0];
-  const double* A1 = kTwo ? p.maps[1] : nullptr;
+  const float* A0 = p.maps[0];
+  const float* A1 = kTwo ? p.maps[1] : nullptr;
   for (int i = 0; i < p.padded_modes; ++i) {
     const V qi = splat(p.qp[i]);
-    const double* a = A0 + 36 * i;
+    const float* a = A0 + 36 * i;
     for (int j = 0; j < 4; ++j) s0[j] += load(a + 8 * j) * qi;
     if (kTwo) {
-      const double* c = A1 + 36 * i;
+      const float* c = A1 + 36 * i;
       for (int j = 0; j < 4; ++j) s1[j] += load(c + 8 * j) * qi;
       s8 += load2(a + 32, c + 32) * qi;
     } else {
-      s8 += _mm512_maskz_loadu_pd(0x0F, a + 32) * qi;
+      s8 += load_low(a + 32) * qi;
     }
   }
   for (int j = 0; j < 4; ++j) {
@@ -166,19 +176,19 @@ void accumulate(const ForcePair& p, const V wP[9]) {
     w0[j] = lows(wP[2 * j], wP[2 * j + 1]);
     w1[j] = highs(wP[2 * j], wP[2 * j + 1]);
   }
-  const double* A0 = p.maps[0];
-  const double* A1 = kTwo ? p.maps[1] : nullptr;
+  const float* A0 = p.maps[0];
+  const float* A1 = kTwo ? p.maps[1] : nullptr;
   for (int i = 0; i < p.padded_modes; ++i) {
-    const double* a = A0 + 36 * i;
+    const float* a = A0 + 36 * i;
     V acc0 = load(a) * w0[0], acc1 = _mm512_setzero_pd(), e8;
     for (int j = 1; j < 4; ++j) acc0 += load(a + 8 * j) * w0[j];
     if (kTwo) {
-      const double* c = A1 + 36 * i;
+      const float* c = A1 + 36 * i;
       acc1 = load(c) * w1[0];
       for (int j = 1; j < 4; ++j) acc1 += load(c + 8 * j) * w1[j];
       e8 = load2(a + 32, c + 32) * wP[8];
     } else {
-      e8 = _mm512_maskz_loadu_pd(0x0F, a + 32) * wP[8];
+      e8 = load_low(a + 32) * wP[8];
     }
     double* fl = p.fl + 8 * i;
     _mm512_storeu_pd(fl, load(fl) + ((lows(acc0, acc1) + highs(acc0, acc1)) + e8));

@@ -20,7 +20,7 @@ using PolarFallback = void (*)(unsigned lanes, const double* F, double* q, doubl
 struct ForcePair {
   // The element maps of the two blocks (columns of element_maps4; maps[1] null when block b + 1
   // does not exist: its lanes are then padding, F = I, weight 0, nothing stored).
-  const double* maps[2];
+  const float* maps[2];
   const double* weights;  // element_weights4 + 4 b (four values when maps[1] is null)
   double* rotation[2];    // the blocks' columns of ReducedState::rotation (16 each)
   double* fr[2];          // their columns of ReducedState::element_FR (108 each)

@@ -19,17 +19,28 @@ using lanes::Mask;
 using lanes::Mat3L;
 
 // The element maps of block b (elements 4 b .. 4 b + 3): A_e(k, i) at [(9 i + k) 4 + e % 4].
-const double* block_maps(const ReducedModel& m, int b) { return m.element_maps4.col(b).data(); }
+const float* block_maps(const ReducedModel& m, int b) { return m.element_maps4.col(b).data(); }
+
+// Four entries of the single-precision maps as one lane of doubles (one vcvtps2pd with AVX).
+inline Lane map4(const float* p) {
+  Lane r;
+#if defined(__AVX__)
+  _mm256_storeu_pd(r.data(), _mm256_cvtps_pd(_mm_loadu_ps(p)));
+#else
+  for (int l = 0; l < 4; ++l) r[l] = p[l];
+#endif
+  return r;
+}
 
 // vec F - vec I = A_e q of the four elements of block b for the padded q: mode by mode, nine
 // independent sums, no lane gathers.
 void block_strain(const ReducedModel& m, int b, const VecX& qp, Lane f[9]) {
-  const double* A = block_maps(m, b);
+  const float* A = block_maps(m, b);
   for (int k = 0; k < 9; ++k) f[k].setZero();
   for (int i = 0; i < m.padded_modes; ++i) {
     const double qi = qp[i];
-    const double* a = A + 36 * i;
-    for (int k = 0; k < 9; ++k) f[k] += Eigen::Map<const Lane>(a + 4 * k) * qi;
+    const float* a = A + 36 * i;
+    for (int k = 0; k < 9; ++k) f[k] += map4(a + 4 * k) * qi;
   }
 }
 // polar_rotation for four elements at once (det F > 0 in every lane): the same warm-started
@@ -144,12 +155,12 @@ int force_block(const ReducedModel& m, ReducedState& st, int b) {
     }
   }
   // f_i += A_e(:, i)^T w P per lane (three independent sums per mode).
-  const double* A = block_maps(m, b);
+  const float* A = block_maps(m, b);
   double* fl = st.fl.data();
   for (int i = 0; i < P; ++i) {
-    const double* a = A + 36 * i;
+    const float* a = A + 36 * i;
     Lane acc[3] = {Eigen::Map<const Lane>(fl + 4 * i), Lane::Zero(), Lane::Zero()};
-    for (int k = 0; k < 9; ++k) acc[k % 3] += Eigen::Map<const Lane>(a + 4 * k) * wP[k];
+    for (int k = 0; k < 9; ++k) acc[k % 3] += map4(a + 4 * k) * wP[k];
     Eigen::Map<Lane>{fl + 4 * i} = acc[0] + acc[1] + acc[2];
   }
   return -1;
@@ -182,18 +193,18 @@ void block_columns(const ReducedModel& m, ReducedState& st, int b, int s, Tangen
     }
   }
   const Lane c00 = m.lambda * w;
-  const double* A = block_maps(m, b);
+  const float* A = block_maps(m, b);
   double* Z = st.Zc.data() + static_cast<Eigen::Index>(s) * P * 16;
   double* W = st.Wc.data() + static_cast<Eigen::Index>(s) * P * 16;
   for (int i = 0; i < P; ++i) {
-    const double* a = A + 36 * i;
+    const float* a = A + 36 * i;
     Lane z[4];
     for (int c = 0; c < 4; ++c) z[c].setZero();
     for (int row = 0; row < 3; ++row) {
       // Entries (row, column 0 / 1 / 2) of dF, and R(row, 0..2).
-      const Lane a0 = Eigen::Map<const Lane>(a + 4 * row);
-      const Lane a1 = Eigen::Map<const Lane>(a + 4 * (3 + row));
-      const Lane a2 = Eigen::Map<const Lane>(a + 4 * (6 + row));
+      const Lane a0 = map4(a + 4 * row);
+      const Lane a1 = map4(a + 4 * (3 + row));
+      const Lane a2 = map4(a + 4 * (6 + row));
       const Lane &r0 = R[row], &r1 = R[3 + row], &r2 = R[6 + row];
       z[0] += a0 * r0 + a1 * r1 + a2 * r2;
       z[1] += a1 * r2 - a2 * r1;

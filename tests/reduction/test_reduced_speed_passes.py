@@ -24,8 +24,11 @@ def reduced(diamond_scene, diamond_basis_file):
 
 
 def reference_forces(basis, q: np.ndarray, elements: slice = slice(None)) -> np.ndarray:
-    """Σ_e w_e V_e A_eᵀ vec P at q with NumPy's SVD polar decomposition."""
-    maps = np.asarray(basis.element_maps)[elements]
+    """Σ_e w_e V_e A_eᵀ vec P at q with NumPy's SVD polar decomposition.
+
+    The maps rounded to single precision, as the core's model holds them (docs/reduction.md).
+    """
+    maps = np.asarray(basis.element_maps)[elements].astype(np.float32).astype(np.float64)
     weights = np.asarray(basis.element_weights)[elements]
     return corotational_forces(maps, q, weights, basis.mu, basis.lame_lambda).sum(axis=0)
 
