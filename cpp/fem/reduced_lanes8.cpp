@@ -5,6 +5,8 @@
 // comparisons and selections are AVX-512 mask intrinsics.
 #include "fem/reduced_lanes8.hpp"
 
+#include "fem/lanes_algebra.hpp"
+
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && defined(__AVX512F__)
 // GCC 12 warns falsely on the self-initialised __Y of _mm512_undefined_pd(), which many
 // intrinsics use inside: silenced for the header's lines only.
@@ -17,7 +19,9 @@
 namespace fem::lanes8 {
 namespace {
 
-using V = __m512d;
+// __m512d without its may_alias attribute, which a template argument would drop
+// (-Wignored-attributes): the same vector type to the intrinsics.
+typedef double V __attribute__((vector_size(64)));
 using M = __mmask8;
 
 inline V splat(double x) { return _mm512_set1_pd(x); }
@@ -47,54 +51,10 @@ inline M gt0(V a) { return _mm512_cmp_pd_mask(a, _mm512_setzero_pd(), _CMP_GT_OQ
 // m ? a : b per lane.
 inline V select(M m, V a, V b) { return _mm512_mask_blend_pd(m, b, a); }
 
-struct Mat3V {
-  V a[3][3];
-};
-
-inline Mat3V transpose_times(const Mat3V& A, const Mat3V& B) {
-  Mat3V C;
-  for (int i = 0; i < 3; ++i) {
-    for (int k = 0; k < 3; ++k)
-      C.a[i][k] = A.a[0][i] * B.a[0][k] + A.a[1][i] * B.a[1][k] + A.a[2][i] * B.a[2][k];
-  }
-  return C;
-}
-
-inline Mat3V rotation_of(V w, V x, V y, V z) {
-  Mat3V R;
-  R.a[0][0] = 1.0 - 2.0 * (y * y + z * z);
-  R.a[0][1] = 2.0 * (x * y - z * w);
-  R.a[0][2] = 2.0 * (x * z + y * w);
-  R.a[1][0] = 2.0 * (x * y + z * w);
-  R.a[1][1] = 1.0 - 2.0 * (x * x + z * z);
-  R.a[1][2] = 2.0 * (y * z - x * w);
-  R.a[2][0] = 2.0 * (x * z - y * w);
-  R.a[2][1] = 2.0 * (y * z + x * w);
-  R.a[2][2] = 1.0 - 2.0 * (x * x + y * y);
-  return R;
-}
-
-// lanes::consistent_twist.
-inline void consistent_twist(double lambda, double mu, const Mat3V& F, const Mat3V& R, V D[3][3]) {
-  const Mat3V A = transpose_times(R, F);
-  const V s00 = A.a[0][0], s11 = A.a[1][1], s22 = A.a[2][2];
-  const V s01 = 0.5 * (A.a[0][1] + A.a[1][0]), s02 = 0.5 * (A.a[0][2] + A.a[2][0]);
-  const V s12 = 0.5 * (A.a[1][2] + A.a[2][1]);
-  const V tr = s00 + s11 + s22;
-  const V m00 = tr - s00, m11 = tr - s11, m22 = tr - s22;
-  const V m01 = -s01, m02 = -s02, m12 = -s12;
-  const V c00 = m11 * m22 - m12 * m12, c01 = m02 * m12 - m01 * m22;
-  const V c02 = m01 * m12 - m02 * m11, c11 = m00 * m22 - m02 * m02;
-  const V c12 = m01 * m02 - m00 * m12, c22 = m00 * m11 - m01 * m01;
-  const V det = m00 * c00 + m01 * c01 + m02 * c02;
-  const V c = (lambda * (tr - 3.0) - 2.0 * mu) / det;
-  D[0][0] = c * c00;
-  D[1][1] = c * c11;
-  D[2][2] = c * c22;
-  D[0][1] = D[1][0] = c * c01;
-  D[0][2] = D[2][0] = c * c02;
-  D[1][2] = D[2][1] = c * c12;
-}
+using Mat3V = lanes_algebra::Mat3T<V>;
+using lanes_algebra::consistent_twist;
+using lanes_algebra::rotation_of;
+using lanes_algebra::transpose_times;
 
 // reduced_passes' polar_lanes in eight lanes: returns the lanes where the iteration gave up.
 M polar_lanes(const Mat3V& F, V& qw, V& qx, V& qy, V& qz, Mat3V& R) {

@@ -1,0 +1,68 @@
+// 3 x 3 algebra across lanes, written once for any lane type V with +, -, * and / by V and by
+// double: Eigen::Array4d in the AVX2 units (elements_lanes.hpp), __m512d in the AVX-512 one
+// (reduced_lanes8.cpp). No includes: the AVX-512 unit must not see Eigen (reduced_lanes8.hpp),
+// and templates instantiated on different lane types are different functions, so sharing this
+// header across units compiled for different instruction sets is safe.
+#pragma once
+
+namespace fem::lanes_algebra {
+
+template <class V>
+struct Mat3T {
+  V a[3][3];
+};
+
+// C = A^T B.
+template <class V>
+inline Mat3T<V> transpose_times(const Mat3T<V>& A, const Mat3T<V>& B) {
+  Mat3T<V> C;
+  for (int i = 0; i < 3; ++i) {
+    for (int k = 0; k < 3; ++k)
+      C.a[i][k] = A.a[0][i] * B.a[0][k] + A.a[1][i] * B.a[1][k] + A.a[2][i] * B.a[2][k];
+  }
+  return C;
+}
+
+// The rotation of the unit quaternion (w, x, y, z).
+template <class V>
+inline Mat3T<V> rotation_of(const V& w, const V& x, const V& y, const V& z) {
+  Mat3T<V> R;
+  R.a[0][0] = 1.0 - 2.0 * (y * y + z * z);
+  R.a[0][1] = 2.0 * (x * y - z * w);
+  R.a[0][2] = 2.0 * (x * z + y * w);
+  R.a[1][0] = 2.0 * (x * y + z * w);
+  R.a[1][1] = 1.0 - 2.0 * (x * x + z * z);
+  R.a[1][2] = 2.0 * (y * z - x * w);
+  R.a[2][0] = 2.0 * (x * z - y * w);
+  R.a[2][1] = 2.0 * (y * z + x * w);
+  R.a[2][2] = 1.0 - 2.0 * (x * x + y * y);
+  return R;
+}
+
+// The consistent twist coefficients D = c (tr(S) I - S)^-1, c = lambda tr(S - I) - 2 mu, with
+// S = sym(R^T F) (corotational_twist's Consistent kind), the inverse by the adjugate; shared by
+// the full model's SIMD tangent and the reduced model's element passes.
+template <class V>
+inline void consistent_twist(double lambda, double mu, const Mat3T<V>& F, const Mat3T<V>& R,
+                             V D[3][3]) {
+  const Mat3T<V> A = transpose_times(R, F);
+  const V s00 = A.a[0][0], s11 = A.a[1][1], s22 = A.a[2][2];
+  const V s01 = 0.5 * (A.a[0][1] + A.a[1][0]), s02 = 0.5 * (A.a[0][2] + A.a[2][0]);
+  const V s12 = 0.5 * (A.a[1][2] + A.a[2][1]);
+  const V tr = s00 + s11 + s22;
+  const V m00 = tr - s00, m11 = tr - s11, m22 = tr - s22;
+  const V m01 = -s01, m02 = -s02, m12 = -s12;
+  const V c00 = m11 * m22 - m12 * m12, c01 = m02 * m12 - m01 * m22;
+  const V c02 = m01 * m12 - m02 * m11, c11 = m00 * m22 - m02 * m02;
+  const V c12 = m01 * m02 - m00 * m12, c22 = m00 * m11 - m01 * m01;
+  const V det = m00 * c00 + m01 * c01 + m02 * c02;
+  const V c = (lambda * (tr - 3.0) - 2.0 * mu) / det;
+  D[0][0] = c * c00;
+  D[1][1] = c * c11;
+  D[2][2] = c * c22;
+  D[0][1] = D[1][0] = c * c01;
+  D[0][2] = D[2][0] = c * c02;
+  D[1][2] = D[2][1] = c * c12;
+}
+
+}  // namespace fem::lanes_algebra
