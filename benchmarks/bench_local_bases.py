@@ -42,11 +42,10 @@ import softservo
 from softservo.bench import RTOL, commands, ramp_to_circle
 from softservo.reduction import ReducedRobot, ReduceOptions, load_reduced
 from softservo.reduction.blas_threads import single_blas_thread
-from softservo.reduction.build import DEFAULT_ECSW_TOL, build_from_snapshots, pod_basis
+from softservo.reduction.build import DEFAULT_ECSW_TOL, build_from_snapshots
 from softservo.reduction.fingerprint import scene_fingerprint
-from softservo.reduction.local_build import LocalOptions, build_local, subset
-from softservo.reduction.local_file import LocalBasis
-from softservo.reduction.regions import region_centres, region_members
+from softservo.reduction.local_build import LocalOptions, build_local
+from softservo.reduction.local_robot import LocalReducedRobot
 from softservo.reduction.snapshot_file import load_snapshots, sampled_snapshots
 
 #: Sampling per mesh, as docs/reduction.md sampled them: 34k 40 with corners + 16 on faces, 70k
@@ -140,12 +139,16 @@ def cmd_held_out(key: str, args: argparse.Namespace) -> None:
 
 
 def parse_variant(text: str) -> dict[str, Any]:
-    """single:M or regions:K:M[:S], then optionally +E and @TOL.
+    """single:M or regions:K:M[:S], then optionally +E, @TOL and ~CHOICE.
 
     M a number of modes or auto, S samples per region, E the samples nearest each region's
-    centre its ECSW set is fitted on (a superset of its POD samples; `build_wide_ecsw`), TOL
-    the ECSW tolerance (default softservo reduce's).
+    centre its ECSW set is fitted on (a superset of its POD samples; ``softservo reduce
+    --region-ecsw-samples E``), TOL the ECSW tolerance (default softservo reduce's), CHOICE
+    the online region choice (``--region-choice``: centre, samples). The choice does not
+    change the build: variants that differ only in it share one model file, and evaluate
+    runs each with its own choice.
     """
+    text, _, choice = text.partition("~")
     name = text
     text, _, tol = text.partition("@")
     text, _, ecsw_n = text.partition("+")
@@ -153,6 +156,7 @@ def parse_variant(text: str) -> dict[str, Any]:
     v["ecsw_tol"] = float(tol) if tol else DEFAULT_ECSW_TOL
     v["ecsw_samples"] = int(ecsw_n) if ecsw_n else 0
     v["name"] = name
+    v["choice"] = choice or None
     return v
 
 
@@ -200,65 +204,22 @@ def cmd_build(key: str, args: argparse.Namespace) -> None:
         )
         w0, c0 = time.perf_counter(), time.process_time()
         with single_blas_thread():
-            if v["ecsw_samples"]:
-                model = build_wide_ecsw(scene, robot, snap, o, v, sample_s)
-            elif v["regions"] == 1:
+            if v["regions"] == 1:
                 model = build_from_snapshots(scene, robot, snap, o)
                 model.info.update(sample_seconds=sample_s)
             else:
-                local = LocalOptions(regions=v["regions"], per_region=v["per_region"])
+                local = LocalOptions(
+                    regions=v["regions"],
+                    per_region=v["per_region"],
+                    ecsw_samples=v["ecsw_samples"],
+                    choice=v["choice"] or "centre",
+                )
                 model = build_local(scene, robot, snap, o, local, sample_seconds=sample_s)
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
         model.info.update(build_wall_s=wall, build_cpu_s=cpu, build_load=os.getloadavg()[0])
         out.parent.mkdir(parents=True, exist_ok=True)
         model.save(out)
         print(f"{text}: built in {wall:.0f} s wall / {cpu:.0f} s CPU -> {out}", flush=True)
-
-
-def build_wide_ecsw(
-    scene: softservo.Scene,
-    robot: softservo.Robot,
-    snap: Any,
-    opts: ReduceOptions,
-    v: dict[str, Any],
-    sample_seconds: float,
-) -> LocalBasis:
-    """Local bases whose ECSW sets are fitted on more states than their POD (an experiment).
-
-    Regions and POD samples as `build_local`; each region's ECSW (and nothing else) is fitted
-    on the `ecsw_samples` samples nearest its centre, projected on its basis (the basis is
-    passed as the leading columns of a rank equal to its own, so `build_from_snapshots`
-    keeps it as it is).
-    """
-    if v["modes"] is None:
-        raise SystemExit("+E needs a fixed number of modes")
-    t0 = time.perf_counter()
-    local = LocalOptions(regions=v["regions"], per_region=v["per_region"])
-    scale = np.asarray(robot.max_displacement, dtype=np.float64)
-    centres = region_centres(snap.commands, scale, local.regions)
-    members = region_members(
-        snap.commands, centres, scale, local.samples_per_region(len(snap.commands))
-    )
-    wide = region_members(snap.commands, centres, scale, v["ecsw_samples"])
-    parts = []
-    for k, (rows, fit) in enumerate(zip(members, wide, strict=True)):
-        fit = np.union1d(fit, rows)
-        basis = pod_basis(subset(snap, rows), v["modes"])[0]
-        o = replace(opts, samples=len(fit), check_compliance=False)
-        part = build_from_snapshots(scene, robot, subset(snap, fit), o, leading=basis)
-        part.info.update(region=k, pod_samples=len(rows), ecsw_samples=len(fit))
-        parts.append(part)
-    info = {
-        "samples": len(snap.commands),
-        "samples_failed": int(snap.failed),
-        "region_samples": [len(m) for m in members],
-        "ecsw_region_samples": [int(p.info["ecsw_samples"]) for p in parts],
-        "modes": [p.modes for p in parts],
-        "ecsw_elements": [len(p.elements) for p in parts],
-        "sample_seconds": float(sample_seconds),
-        "build_seconds": float(time.perf_counter() - t0),
-    }
-    return LocalBasis(parts, centres, scale, local.hysteresis, info)
 
 
 def held_errors(robot: Any, cmds: np.ndarray, ref: list[tuple]) -> dict[str, Any]:
@@ -335,9 +296,20 @@ def cmd_evaluate(key: str, args: argparse.Namespace) -> None:
     names = args.variants.split(",")
     robots = {}
     results: dict[str, Any] = {}
+    loaded: dict[Path, Any] = {}
     for text in names:
-        file = model_file(key, parse_variant(text), Path(args.cache))
-        robot = load_reduced(scene, file)
+        v = parse_variant(text)
+        file = model_file(key, v, Path(args.cache))
+        if file in loaded and isinstance(loaded[file], LocalReducedRobot):
+            # Another choice on the same regions: their cores shared, states of its own.
+            first = loaded[file]
+            robot = LocalReducedRobot(scene, replace(first.local), robots=first.robots)
+        else:
+            robot = loaded[file] = load_reduced(scene, file)
+        if v["choice"] is not None:
+            if not isinstance(robot, LocalReducedRobot):
+                raise SystemExit(f"{text}: a region choice needs local bases")
+            robot.local = replace(robot.local, choice=v["choice"])
         robot.state.rtol = RTOL
         robots[text] = robot
         with np.load(file, allow_pickle=False) as z:

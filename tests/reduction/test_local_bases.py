@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -12,12 +14,19 @@ from scipy.stats import qmc
 import softservo
 from softservo import SceneError
 from softservo.builtin import meshes_dir
+from softservo.cli import main as cli_main
 from softservo.reduction import ReduceOptions, load_reduced
-from softservo.reduction.build import pod_basis
+from softservo.reduction.build import ecsw_training, pod_basis
+from softservo.reduction.kinematics import node_basis
 from softservo.reduction.local_build import LocalOptions, build_local
 from softservo.reduction.local_file import load_local
 from softservo.reduction.local_robot import LocalReducedRobot
-from softservo.reduction.regions import choose_region, region_centres, region_members
+from softservo.reduction.regions import (
+    SampleDistance,
+    choose_region,
+    region_centres,
+    region_members,
+)
 from softservo.reduction.sampling import Snapshots, sample_workspace, workspace_commands
 
 #: 24 samples of the built-in Diamond, 3 regions of 16 samples each, 16 modes per region.
@@ -25,12 +34,19 @@ SAMPLES, REGIONS, MODES = 24, 3, 16
 
 
 @pytest.fixture(scope="module")
-def local_file(diamond_scene, tmp_path_factory) -> Path:
+def sampled(diamond_scene):
     robot = softservo.Robot(diamond_scene)
     cmds = workspace_commands(robot.max_displacement, SAMPLES, 0, robot.cable_names)
-    snap = sample_workspace(robot, cmds)
-    options = ReduceOptions(samples=SAMPLES, modes=MODES, check_compliance=False)
-    local = build_local(diamond_scene, robot, snap, options, LocalOptions(regions=REGIONS))
+    return robot, sample_workspace(robot, cmds)
+
+
+OPTIONS = ReduceOptions(samples=SAMPLES, modes=MODES, check_compliance=False)
+
+
+@pytest.fixture(scope="module")
+def local_file(diamond_scene, sampled, tmp_path_factory) -> Path:
+    robot, snap = sampled
+    local = build_local(diamond_scene, robot, snap, OPTIONS, LocalOptions(regions=REGIONS))
     return local.save(tmp_path_factory.mktemp("local") / "local.npz")
 
 
@@ -62,6 +78,107 @@ def test_the_choice_keeps_its_region_within_the_hysteresis():
     assert choose_region(near_second, centres, scale) == 1
     assert choose_region(near_second, centres, scale, current=0, hysteresis=0.05) == 0
     assert choose_region(near_second, centres, scale, current=0, hysteresis=0.03) == 1
+
+
+def test_the_samples_choice_takes_the_region_whose_samples_surround_the_command():
+    # Region 0's centre is at the edge of its samples (as a centre on a face of the box is),
+    # region 1's samples lie around the command: the nearest centre is region 0's.
+    scale = np.array([0.01])
+    members = [np.array([[0.0], [1e-3], [2e-3], [4.5e-3]]), np.array([[5e-3], [6e-3], [7e-3]])]
+    centres = np.array([[4.5e-3], [9e-3]])
+    samples = SampleDistance(members, scale)
+    command = np.array([6e-3])
+    assert np.allclose(samples(command), [0.4125, 0.0667], atol=1e-4)
+    assert choose_region(command, centres, scale) == 0
+    assert choose_region(command, centres, scale, samples=samples) == 1
+    # The hysteresis is on the same distance: region 0 kept within 0.35, not within 0.3.
+    assert choose_region(command, centres, scale, 0, 0.35, samples) == 0
+    assert choose_region(command, centres, scale, 0, 0.30, samples) == 1
+    with pytest.raises(ValueError, match="at least one training command"):
+        SampleDistance([members[0], np.zeros((0, 1))], scale)
+
+
+def ecsw_error(diamond_scene, robot, snap, part, rows) -> float:
+    """Relative error of a region's ECSW forces at the given samples (as ECSW measures it)."""
+    vnodes = node_basis(robot.model, part.basis)
+    gt, b = ecsw_training(robot.model, vnodes, snap.displacements[rows] @ part.basis)
+    w = np.zeros(gt.shape[0])
+    w[part.elements] = part.element_weights / np.asarray(robot.model.volumes)[part.elements]
+    return float(np.linalg.norm(gt.T.astype(np.float64) @ w - b) / np.linalg.norm(b))
+
+
+def test_a_wider_ecsw_fit_keeps_the_basis_and_fits_the_elements_on_more_samples(
+    diamond_scene, sampled, local_file, tmp_path
+):
+    robot, snap = sampled
+    plain = load_local(local_file)
+    wide = build_local(
+        diamond_scene,
+        robot,
+        snap,
+        OPTIONS,
+        LocalOptions(regions=REGIONS, ecsw_samples=22, choice="samples"),
+    )
+    scale = np.asarray(robot.max_displacement)
+    pod_rows = region_members(snap.commands, plain.centres, scale, 16)
+    fit_rows = region_members(snap.commands, plain.centres, scale, 22)
+    assert wide.info["region_samples"] == plain.info["region_samples"] == [len(r) for r in pod_rows]
+    assert wide.info["ecsw_region_samples"] == [len(f) for f in fit_rows]
+    for k in range(REGIONS):
+        a, b = wide.parts[k], plain.parts[k]
+        assert np.allclose(np.abs(np.sum(a.basis * b.basis, axis=0)), 1.0, atol=1e-9)  # same POD
+        assert np.array_equal(wide.members[k], snap.commands[pod_rows[k]])
+        assert len(a.train_commands) == len(fit_rows[k]) > len(pod_rows[k])
+        extra = np.setdiff1d(fit_rows[k], pod_rows[k])
+        # The wide set meets the bound on every state it was fitted on, and is closer than the
+        # region's own-samples set on the states only it was fitted on.
+        assert ecsw_error(diamond_scene, robot, snap, a, fit_rows[k]) <= OPTIONS.ecsw_tol * 1.0001
+        assert ecsw_error(diamond_scene, robot, snap, a, extra) < ecsw_error(
+            diamond_scene, robot, snap, b, extra
+        )
+    # Saved and read back: the choice and each region's POD samples (the choice's distances).
+    back = load_local(wide.save(tmp_path / "wide.npz"))
+    assert (
+        back.choice == "samples"
+        and back.info["ecsw_region_samples"] == wide.info["ecsw_region_samples"]
+    )
+    assert all(np.array_equal(m, n) for m, n in zip(back.members, wide.members, strict=True))
+    command = snap.commands[5] * 0.9
+    expected = SampleDistance(wide.members, scale)(command)
+    assert back.region_of(command) == int(np.argmin(expected))
+    with pytest.raises(ValueError, match="--region-choice must be one of centre, samples"):
+        replace(back, choice="nearest")
+
+
+def test_a_set_without_member_commands_uses_the_training_commands(local_file, tmp_path):
+    with np.load(local_file) as z:
+        arrays = {k: z[k] for k in z.files if not k.startswith("member_")}
+    meta = json.loads(str(arrays["meta"]))
+    meta.pop("choice")
+    arrays["meta"] = np.array(json.dumps(meta))
+    np.savez(tmp_path / "old.npz", **arrays)
+    old = load_local(tmp_path / "old.npz")
+    assert old.choice == "centre"
+    assert all(
+        np.array_equal(m, p.train_commands) for m, p in zip(old.members, old.parts, strict=True)
+    )
+
+
+def test_the_cli_builds_the_wide_fit_and_the_samples_choice(tmp_path, capsys):
+    out = tmp_path / "local.npz"
+    args = ["reduce", "diamond", "--out", str(out), "--samples", "8", "--modes", "6"]
+    args += ["--regions", "2", "--region-samples", "4", "--quiet", "--json"]
+    assert cli_main([*args, "--region-ecsw-samples", "6", "--region-choice", "samples"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    pod, fit = info["region_samples"], info["ecsw_region_samples"]
+    assert all(n >= 4 for n in pod) and all(e >= max(6, n) for e, n in zip(fit, pod, strict=True))
+    assert any(e > n for e, n in zip(fit, pod, strict=True))
+    local = load_local(out)
+    assert local.choice == "samples"
+    assert [len(m) for m in local.members] == info["region_samples"]
+    with pytest.raises(SystemExit):
+        cli_main([*args, "--region-choice", "nearest"])
+    assert "invalid choice: 'nearest'" in capsys.readouterr().err
 
 
 def test_local_bases_match_the_full_model_on_held_out_commands(pair):

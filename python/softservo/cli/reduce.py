@@ -33,6 +33,7 @@ from softservo.reduction.build import (
 )
 from softservo.reduction.local_build import DEFAULT_HYSTERESIS, LocalOptions, reduce_scene_local
 from softservo.reduction.local_file import LocalBasis
+from softservo.reduction.regions import CHOICES
 
 
 def non_negative_float(text: str) -> float:
@@ -112,6 +113,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="with --regions: training samples per region (default 0: twice samples / K)",
     )
     parser.add_argument(
+        "--region-ecsw-samples",
+        type=non_negative_int,
+        default=0,
+        metavar="N",
+        help="with --regions: fit each region's ECSW element set on the N samples nearest its "
+        "centre (with its own), its basis still on --region-samples (default 0: the same "
+        "samples as its basis)",
+    )
+    parser.add_argument(
+        "--region-choice",
+        choices=CHOICES,
+        default="centre",
+        help="with --regions: solve a command in the region of the nearest centre (default), "
+        "or in the region whose training samples are nearest it on average (samples)",
+    )
+    parser.add_argument(
         "--hysteresis",
         type=non_negative_float,
         default=DEFAULT_HYSTERESIS,
@@ -171,7 +188,13 @@ def main(args: argparse.Namespace) -> int:
     if args.regions > args.samples:
         raise CliError(f"--regions {args.regions} is more than the --samples {args.samples}")
     with from_options():
-        local_options = LocalOptions(args.regions, args.region_samples, args.hysteresis)
+        local_options = LocalOptions(
+            args.regions,
+            args.region_samples,
+            args.hysteresis,
+            ecsw_samples=args.region_ecsw_samples,
+            choice=args.region_choice,
+        )
     console = Console(stderr=True)
     with Progress(
         TextColumn("{task.description}"),

@@ -21,11 +21,13 @@ from softservo.reduction.build import (
     Progress,
     ReduceOptions,
     build_from_snapshots,
+    compliance_check,
     pod_basis,
     sample_scene,
 )
+from softservo.reduction.compliance import ComplianceCheck
 from softservo.reduction.local_file import LocalBasis
-from softservo.reduction.regions import region_centres, region_members
+from softservo.reduction.regions import CHOICES, region_centres, region_members
 from softservo.reduction.sampling import Snapshots
 from softservo.robot import Robot
 from softservo.scene import Scene
@@ -48,8 +50,20 @@ class LocalOptions:
     #: Leading modes every region shares: the global POD of all samples (then each region's
     #: own POD of what they leave of its samples).
     shared_modes: int = 0
+    #: Samples each region's ECSW set is fitted on: the nearest to its centre (with its POD
+    #: samples); 0: its POD samples only.
+    ecsw_samples: int = 0
+    #: The online choice of a region (`regions.CHOICES`): the nearest centre, or the region
+    #: whose POD samples are nearest the command on average.
+    choice: str = "centre"
 
     def __post_init__(self) -> None:
+        if self.ecsw_samples < 0:
+            raise ValueError(f"--region-ecsw-samples must be >= 0, got {self.ecsw_samples}")
+        if self.choice not in CHOICES:
+            raise ValueError(
+                f"--region-choice must be one of {', '.join(CHOICES)}, got {self.choice!r}"
+            )
         if self.regions < 1:
             raise ValueError(f"--regions must be >= 1, got {self.regions}")
         if self.per_region < 0:
@@ -127,24 +141,42 @@ def build_local(
     centres = region_centres(snap.commands, scale, local.regions)
     per_region = local.samples_per_region(len(snap.commands))
     members = region_members(snap.commands, centres, scale, per_region)
+    wide = (
+        region_members(snap.commands, centres, scale, min(local.ecsw_samples, len(snap.commands)))
+        if local.ecsw_samples
+        else members
+    )
     shared = pod_basis(snap, local.shared_modes)[0] if local.shared_modes else None
     parts = []
-    for k, rows in enumerate(members):
+    for k, (rows, fit) in enumerate(zip(members, wide, strict=True)):
         stage = f"region {k + 1}/{local.regions}"
-        part = build_from_snapshots(
-            scene,
-            robot,
-            subset(snap, rows),
-            replace(options, samples=len(rows)),
-            (lambda s, i, n, stage=stage: progress(f"{stage}: {s}", i, n)) if progress else None,
-            leading=shared,
+        report = (
+            (lambda s, i, n, stage=stage: progress(f"{stage}: {s}", i, n)) if progress else None
         )
-        part.info.update(region=k, failed_samples_all=int(snap.failed))
+        fit = np.union1d(fit, rows)
+        if len(fit) == len(rows):
+            part = build_from_snapshots(
+                scene,
+                robot,
+                subset(snap, rows),
+                replace(options, samples=len(rows)),
+                report,
+                leading=shared,
+            )
+        else:
+            part = wide_ecsw_part(scene, robot, snap, rows, fit, options, shared, report)
+        part.info.update(
+            region=k,
+            failed_samples_all=int(snap.failed),
+            pod_samples=len(rows),
+            ecsw_samples=len(fit),
+        )
         parts.append(part)
     info = {
         "samples": len(snap.commands),
         "samples_failed": int(snap.failed),
         "region_samples": [len(m) for m in members],
+        "ecsw_region_samples": [int(p.info["ecsw_samples"]) for p in parts],
         "shared_modes": int(local.shared_modes),
         "modes": [p.modes for p in parts],
         "ecsw_elements": [len(p.elements) for p in parts],
@@ -152,4 +184,52 @@ def build_local(
         "build_seconds": float(time.perf_counter() - t0),
         "reduce_seconds": float(sample_seconds + time.perf_counter() - t0),
     }
-    return LocalBasis(parts, centres, scale, local.hysteresis, info)
+    return LocalBasis(
+        parts,
+        centres,
+        scale,
+        local.hysteresis,
+        info,
+        choice=local.choice,
+        members=[snap.commands[rows] for rows in members],
+    )
+
+
+def wide_ecsw_part(
+    scene: Scene,
+    robot: Robot,
+    snap: Snapshots,
+    rows: np.ndarray,
+    fit: np.ndarray,
+    options: ReduceOptions,
+    shared: np.ndarray | None,
+    progress: Progress | None,
+):
+    """A region whose basis (and compliance check) comes from `rows`, its ECSW set from `fit`.
+
+    The basis is passed to `build_from_snapshots` as the leading columns of a rank equal to
+    its own, so it is kept as it is and only the ECSW fit sees the states of `fit`.
+    """
+    pod = subset(snap, rows)
+    columns = len(rows) * (1 + snap.responses.shape[1]) + (0 if shared is None else shared.shape[1])
+    asked = options.modes if options.modes is not None else min(options.max_modes, columns)
+    basis = pod_basis(pod, asked, shared)[0]
+    t0 = time.perf_counter()
+    check: ComplianceCheck | None = compliance_check(robot, pod, basis, options, progress)
+    seconds = time.perf_counter() - t0
+    if options.modes is None and check is not None:
+        basis = np.ascontiguousarray(basis[:, : check.smallest_rank(options.j_tol) or asked])
+    part = build_from_snapshots(
+        scene,
+        robot,
+        subset(snap, fit),
+        replace(options, modes=basis.shape[1], samples=len(fit), check_compliance=False),
+        progress,
+        leading=basis,
+    )
+    part.info.update(
+        modes_asked="auto" if options.modes is None else int(options.modes),
+        training_j_error=check.summary() if check is not None else None,
+        compliance_check_seconds=float(seconds),
+    )
+    return part

@@ -1,9 +1,12 @@
 """A set of local reduced bases in one ``.npz`` file: one `ReducedBasis` per command region.
 
-The file holds the region centres and scale (`regions`), the hysteresis of the online choice,
-and every region's basis with its own sampled elements (the arrays of `ReducedBasis.arrays`,
-each name prefixed ``r<k>_``). Every region carries the fingerprint of the model it was built
-for, so a stale set is refused as a single basis is (`check_local_fingerprint`).
+The file holds the region centres and scale (`regions`), the online choice (``centre`` or
+``samples``) and its hysteresis, each region's POD training commands (``member_commands``,
+``member_counts``: what the ``samples`` choice measures; a file without them uses each basis'
+``train_commands``), and every region's basis with its own sampled elements (the arrays of
+`ReducedBasis.arrays`, each name prefixed ``r<k>_``). Every region carries the fingerprint of
+the model it was built for, so a stale set is refused as a single basis is
+(`check_local_fingerprint`).
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from softservo.reduction.basis_file import (
     npz_path,
     read_arrays,
 )
-from softservo.reduction.regions import choose_region
+from softservo.reduction.regions import CHOICES, SampleDistance, choose_region
 from softservo.toml_check import SceneError
 
 
@@ -37,10 +40,23 @@ class LocalBasis:
     scale: np.ndarray  # (n_a,) m, each cable's limit (the distance's units)
     hysteresis: float  # scaled units (`regions.choose_region`)
     info: dict[str, Any] = field(default_factory=dict)
+    #: The online choice of a region (`regions.CHOICES`).
+    choice: str = "centre"
+    #: Each region's POD training commands (m); None: each basis' ``train_commands``.
+    members: list[np.ndarray] | None = None
 
     def __post_init__(self) -> None:
         if len(self.parts) != len(self.centres) or not self.parts:
             raise ValueError(f"{len(self.parts)} bases for {len(self.centres)} region centres")
+        if self.choice not in CHOICES:
+            raise ValueError(
+                f"--region-choice must be one of {', '.join(CHOICES)}, got {self.choice!r}"
+            )
+        if self.members is None:
+            self.members = [np.asarray(p.train_commands) for p in self.parts]
+        if len(self.members) != len(self.parts):
+            raise ValueError(f"{len(self.members)} member sets for {len(self.parts)} regions")
+        self._samples = SampleDistance(self.members, self.scale)
 
     @property
     def regions(self) -> int:
@@ -48,8 +64,9 @@ class LocalBasis:
         return len(self.parts)
 
     def region_of(self, command: np.ndarray, current: int | None = None) -> int:
-        """The region that solves `command` (`regions.choose_region`)."""
-        return choose_region(command, self.centres, self.scale, current, self.hysteresis)
+        """The region that solves `command` (`regions.choose_region`, by `choice`)."""
+        samples = self._samples if self.choice == "samples" else None
+        return choose_region(command, self.centres, self.scale, current, self.hysteresis, samples)
 
     def save(self, path: str | Path) -> Path:
         """Write the file (``.npz`` appended if missing)."""
@@ -57,10 +74,19 @@ class LocalBasis:
         arrays: dict[str, np.ndarray] = {
             "format": np.array(LOCAL_FORMAT),
             "meta": np.array(
-                json.dumps({"regions": self.regions, "hysteresis": self.hysteresis, **self.info})
+                json.dumps(
+                    {
+                        "regions": self.regions,
+                        "hysteresis": self.hysteresis,
+                        "choice": self.choice,
+                        **self.info,
+                    }
+                )
             ),
             "centres": self.centres,
             "scale": self.scale,
+            "member_commands": np.vstack(self.members),
+            "member_counts": np.array([len(m) for m in self.members]),
         }
         for k, part in enumerate(self.parts):
             arrays.update({f"r{k}_{name}": a for name, a in part.arrays().items()})
@@ -90,6 +116,7 @@ def local_from_arrays(arrays: dict[str, np.ndarray], path: Path) -> LocalBasis:
         meta = json.loads(str(arrays["meta"]))
         n = int(meta.pop("regions"))
         hysteresis = float(meta.pop("hysteresis"))
+        choice = str(meta.pop("choice", "centre"))
         parts = []
         for k in range(n):
             prefix = f"r{k}_"
@@ -97,12 +124,18 @@ def local_from_arrays(arrays: dict[str, np.ndarray], path: Path) -> LocalBasis:
             if not sub:
                 raise KeyError(f"region {k}")
             parts.append(basis_from_arrays(sub, path))
+        members = None
+        if "member_counts" in arrays:
+            ends = np.cumsum(arrays["member_counts"])
+            members = np.split(arrays["member_commands"], ends[:-1])
         return LocalBasis(
             parts=parts,
             centres=arrays["centres"],
             scale=arrays["scale"],
             hysteresis=hysteresis,
             info=meta,
+            choice=choice,
+            members=members,
         )
     except (KeyError, TypeError, ValueError) as err:
         raise SceneError(f"{path}: incomplete set of local reduced bases ({err})") from None

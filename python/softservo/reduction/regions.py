@@ -4,9 +4,11 @@ A set of local bases (`local_file`) splits the box [0, max_displacement] of the 
 regions around centres (k-means of the training commands, in commands scaled by each cable's
 limit). Each region's basis is trained on the samples of its own cell and on the nearest
 others (so neighbouring regions overlap), and the online model solves a command in the region
-of the nearest centre, keeping its current region while that is at most `hysteresis` (scaled
-units) farther than the nearest: a path that wanders along a boundary does not switch back and
-forth at every step. docs/reduction.md, "Local bases", says why and what it measured.
+of the nearest centre (choice ``centre``) or in the region whose training samples are nearest
+the command on average (choice ``samples``), keeping its current region while that is at most
+`hysteresis` (scaled units) farther than the nearest: a path that wanders along a boundary does
+not switch back and forth at every step. docs/reduction.md, "Local bases", says why and what it
+measured.
 """
 
 from __future__ import annotations
@@ -15,6 +17,9 @@ import numpy as np
 
 #: Lloyd iterations of the k-means of the training commands (they settle in far fewer).
 KMEANS_ITERATIONS = 50
+#: How the online model picks a region: the nearest centre, or the region whose training
+#: (POD) samples are nearest the command on average (`region_distances`).
+CHOICES = ("centre", "samples")
 
 
 def scaled(commands: np.ndarray, scale: np.ndarray) -> np.ndarray:
@@ -80,19 +85,65 @@ def region_members(
     return out
 
 
+class SampleDistance:
+    """Mean scaled distance from a command to each region's training samples.
+
+    A region's basis is the POD of its samples, so it holds the states among and near them:
+    where a centre lies on a face of the box, or its samples are all on one side of it, the
+    nearest centre is not the region whose samples surround the command (docs/reduction.md,
+    "Local bases on the fine meshes": one command 5.08% off in the region of the nearest
+    centre, 0.9% in the region whose samples are nearest on average).
+
+    Parameters
+    ----------
+    members : list of numpy.ndarray
+        Each region's training commands (m), shape (n_k, n_a).
+    scale : numpy.ndarray
+        Each cable's limit (m).
+    """
+
+    def __init__(self, members: list[np.ndarray], scale: np.ndarray) -> None:
+        if not members or any(len(m) == 0 for m in members):
+            raise ValueError("every region needs at least one training command")
+        self.points = scaled(np.vstack(members), scale)
+        counts = np.array([len(m) for m in members])
+        self.starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        self.counts = counts
+        self.scale = np.asarray(scale, dtype=np.float64)
+
+    def __call__(self, command: np.ndarray) -> np.ndarray:
+        """Distances (scaled units), one per region."""
+        d = np.linalg.norm(self.points - scaled(command, self.scale), axis=1)
+        return np.add.reduceat(d, self.starts) / self.counts
+
+
+def region_distances(
+    command: np.ndarray,
+    centres: np.ndarray,
+    scale: np.ndarray,
+    samples: SampleDistance | None = None,
+) -> np.ndarray:
+    """Distance of `command` to each region: to its centre, or (`samples`) to its samples."""
+    if samples is not None:
+        return samples(command)
+    return np.linalg.norm(scaled(centres, scale) - scaled(command, scale), axis=1)
+
+
 def choose_region(
     command: np.ndarray,
     centres: np.ndarray,
     scale: np.ndarray,
     current: int | None = None,
     hysteresis: float = 0.0,
+    samples: SampleDistance | None = None,
 ) -> int:
-    """The region that solves `command`: the nearest centre's, or `current` while it is close.
+    """The region that solves `command`: the nearest one, or `current` while it is close.
 
-    `current` is kept while its centre is at most `hysteresis` (scaled units: a fraction of the
-    cables' ranges) farther from the command than the nearest centre.
+    Near is the distance to the region's centre, or with `samples` the mean distance to its
+    training samples (`SampleDistance`). `current` is kept while it is at most `hysteresis`
+    (scaled units: a fraction of the cables' ranges) farther from the command than the nearest.
     """
-    dist = np.linalg.norm(scaled(centres, scale) - scaled(command, scale), axis=1)
+    dist = region_distances(command, centres, scale, samples)
     best = int(np.argmin(dist))
     if current is not None and dist[current] <= dist[best] + hysteresis:
         return int(current)
