@@ -55,6 +55,7 @@ from softservo.reduction.kinematics import (
 from softservo.reduction.local_build import subset
 from softservo.reduction.local_file import load_local
 from softservo.reduction.local_robot import LocalReducedRobot
+from softservo.reduction.regions import SampleDistance
 from softservo.reduction.robot import ReducedRobot
 from softservo.reduction.sampling import sample_workspace
 from softservo.reduction.snapshot_file import load_snapshots
@@ -189,11 +190,19 @@ def solve_reduced(
 
 
 def path_regions(
-    scene: softservo.Scene, file: Path, cache: Path, held_n: int, mesh: str, cmd: np.ndarray
+    scene: softservo.Scene,
+    file: Path,
+    cache: Path,
+    held_n: int,
+    mesh: str,
+    cmd: np.ndarray,
+    choice: str | None,
 ) -> dict:
     """The region the held-out path (bench_local_bases' evaluate) solves `cmd` in."""
     held, _, _ = blb.br.held_out_reference(mesh, scene, held_n, cache)
     local = load_local(file)
+    if choice is not None:
+        local = replace(local, choice=choice)
     robot = LocalReducedRobot(scene, local)
     robot.reset()
     i = int(np.argmin(np.linalg.norm(held - cmd, axis=1)))
@@ -207,9 +216,10 @@ def region_breakdown(
 ) -> dict:
     """Basis, hyper-reduction and reduced solve of the regions near one command (docstring)."""
     (name,) = args.variants.split(",")
-    file = blb.model_file(args.mesh, blb.parse_variant(name), Path(args.cache))
+    variant = blb.parse_variant(name)
+    file = blb.model_file(args.mesh, variant, Path(args.cache))
     cmd = np.array(cmd_mm) * 1e-3
-    path = path_regions(scene, file, Path(args.cache), 100, args.mesh, cmd)
+    path = path_regions(scene, file, Path(args.cache), 100, args.mesh, cmd, variant["choice"])
     local = path.pop("local")
     cmd = path.pop("held")  # the held-out command itself (`cmd_mm` is rounded)
     robot = softservo.Robot(scene)
@@ -231,14 +241,19 @@ def region_breakdown(
         ref = (exact.effectors[0], j_full, exact.tensions[0])
         scale = np.asarray(robot.max_displacement)
         dist = np.linalg.norm(local.centres / scale - cmd / scale, axis=1)
-        order = [int(k) for k in np.argsort(dist, kind="stable")]
+        samples = SampleDistance(local.members, scale)(cmd)
+        # The neighbours by the set's own choice of distance.
+        chosen = samples if local.choice == "samples" else dist
+        order = [int(k) for k in np.argsort(chosen, kind="stable")]
         picks = list(dict.fromkeys([path["path_region"], *order[: args.neighbours]]))
         volumes = np.asarray(model.volumes, dtype=np.float64)
         sample_dist = np.linalg.norm(snap.commands / scale - cmd / scale, axis=1)
         row = {
             "command_mm": cmd_mm,
             **path,
-            "nearest_region": order[0],
+            "choice": local.choice,
+            "nearest_region": int(np.argmin(dist)),
+            "nearest_samples_region": int(np.argmin(samples)),
             "nearest_samples_scaled_distance": np.sort(sample_dist)[:4].round(3).tolist(),
             "full_tensions_n": [round(float(t), 3) for t in exact.tensions[0]],
             "regions": [],
@@ -263,6 +278,7 @@ def region_breakdown(
             entry = {
                 "region": k,
                 "centre_scaled_distance": round(float(dist[k]), 3),
+                "samples_scaled_distance": round(float(samples[k]), 3),
                 "train_samples": len(fit),
                 "elements": len(part.elements),
                 "projection_error_u": float(

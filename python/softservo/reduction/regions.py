@@ -113,8 +113,8 @@ class SampleDistance:
 
     def __call__(self, command: np.ndarray) -> np.ndarray:
         """Distances (scaled units), one per region."""
-        d = np.linalg.norm(self.points - scaled(command, self.scale), axis=1)
-        return np.add.reduceat(d, self.starts) / self.counts
+        t = self.points - np.asarray(command, dtype=np.float64) / self.scale
+        return np.add.reduceat(np.sqrt(np.einsum("ij,ij->i", t, t)), self.starts) / self.counts
 
 
 def region_distances(
