@@ -296,20 +296,24 @@ def cmd_evaluate(key: str, args: argparse.Namespace) -> None:
     names = args.variants.split(",")
     robots = {}
     results: dict[str, Any] = {}
-    loaded: dict[Path, Any] = {}
+    loaded: dict[Path, tuple[Any, str | None]] = {}
     for text in names:
         v = parse_variant(text)
         file = model_file(key, v, Path(args.cache))
-        if file in loaded and isinstance(loaded[file], LocalReducedRobot):
-            # Another choice on the same regions: their cores shared, states of its own.
-            first = loaded[file]
-            robot = LocalReducedRobot(scene, replace(first.local), robots=first.robots)
+        if file in loaded and isinstance(loaded[file][0], LocalReducedRobot):
+            # Another choice on the same regions: their cores shared, states of its own, and
+            # the file's own choice unless the variant names one.
+            first, own = loaded[file]
+            local = replace(first.local, choice=v["choice"] or own)
+            robot = LocalReducedRobot(scene, local, robots=first.robots)
         else:
-            robot = loaded[file] = load_reduced(scene, file)
-        if v["choice"] is not None:
-            if not isinstance(robot, LocalReducedRobot):
-                raise SystemExit(f"{text}: a region choice needs local bases")
-            robot.local = replace(robot.local, choice=v["choice"])
+            robot = load_reduced(scene, file)
+            loaded[file] = (robot, getattr(getattr(robot, "local", None), "choice", None))
+            if v["choice"] is not None:
+                if not isinstance(robot, LocalReducedRobot):
+                    raise SystemExit(f"{text}: a region choice needs local bases")
+                robot.local = replace(robot.local, choice=v["choice"])
+        results_choice = getattr(getattr(robot, "local", None), "choice", None)
         robot.state.rtol = RTOL
         robots[text] = robot
         with np.load(file, allow_pickle=False) as z:
@@ -317,6 +321,7 @@ def cmd_evaluate(key: str, args: argparse.Namespace) -> None:
         info = robot.basis.info if isinstance(robot, ReducedRobot) else robot.local.info
         results[text] = {
             **size_of(robot),
+            "region_choice": results_choice,
             "file": str(file),
             "build_wall_s": info.get("build_wall_s", meta.get("build_wall_s")),
             "build_cpu_s": info.get("build_cpu_s", meta.get("build_cpu_s")),
