@@ -167,8 +167,10 @@ def test_a_set_without_member_commands_uses_the_training_commands(local_file, tm
 def test_the_cli_builds_the_wide_fit_and_the_samples_choice(tmp_path, capsys):
     out = tmp_path / "local.npz"
     args = ["reduce", "diamond", "--out", str(out), "--samples", "8", "--modes", "6"]
-    args += ["--regions", "2", "--region-samples", "4", "--quiet", "--json"]
-    assert cli_main([*args, "--region-ecsw-samples", "6", "--region-choice", "samples"]) == 0
+    args += ["--regions", "2", "--region-samples", "4", "--quiet"]
+    args += ["--snapshots", str(tmp_path / "snaps.npz")]
+    wide = ["--region-ecsw-samples", "6", "--region-choice", "samples"]
+    assert cli_main([*args, *wide, "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     pod, fit = info["region_samples"], info["ecsw_region_samples"]
     assert all(n >= 4 for n in pod) and all(e >= max(6, n) for e, n in zip(fit, pod, strict=True))
@@ -176,6 +178,9 @@ def test_the_cli_builds_the_wide_fit_and_the_samples_choice(tmp_path, capsys):
     local = load_local(out)
     assert local.choice == "samples"
     assert [len(m) for m in local.members] == info["region_samples"]
+    assert cli_main([*args, *wide]) == 0  # the table, from the saved snapshots
+    table = capsys.readouterr().out
+    assert table.count("ECSW") == 2 and "region choice: samples" in table  # two ECSW columns
     with pytest.raises(SystemExit):
         cli_main([*args, "--region-choice", "nearest"])
     assert "invalid choice: 'nearest'" in capsys.readouterr().err

@@ -266,8 +266,10 @@ def print_local(local: LocalBasis, out: Path, scene: str, as_json: bool) -> int:
         print_json(info)
         return 0
     table = Table(title=f"Local reduced bases of {scene} -> {path}")
-    for col in ("region", "centre (mm)", "samples", "modes", "ECSW elements", "training J max"):
+    columns = ("region", "centre (mm)", "samples", "ECSW samples", "modes", "ECSW elements")
+    for col in (*columns, "training J max"):
         table.add_column(col, justify="right")
+    ecsw_samples = info.get("ecsw_region_samples", info["region_samples"])
     for k, part in enumerate(local.parts):
         check = part.info.get("training_j_error")
         j_max = check["j_max"][check["ranks"].index(part.modes)] if check else None
@@ -275,11 +277,13 @@ def print_local(local: LocalBasis, out: Path, scene: str, as_json: bool) -> int:
             str(k),
             ", ".join(f"{1e3 * c:.1f}" for c in local.centres[k]),
             str(info["region_samples"][k]),
+            str(ecsw_samples[k]),
             str(part.modes),
             str(len(part.elements)),
             "-" if j_max is None else f"{100 * j_max:.2f}%",
         )
     Console().print(table)
+    Console().print(f"region choice: {local.choice}", markup=False)
     Console().print(
         f"{info['samples']} samples ({info['samples_failed']} failed), sampling "
         f"{sampling_text(info)} s, bases {info['build_seconds']:.1f} s",

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from softservo.reduction.basis_file import ReducedBasis
 from softservo.reduction.blas_threads import single_blas_thread
 from softservo.reduction.build import (
     Progress,
@@ -204,7 +205,7 @@ def wide_ecsw_part(
     options: ReduceOptions,
     shared: np.ndarray | None,
     progress: Progress | None,
-):
+) -> ReducedBasis:
     """A region whose basis (and compliance check) comes from `rows`, its ECSW set from `fit`.
 
     The basis is passed to `build_from_snapshots` as the leading columns of a rank equal to
