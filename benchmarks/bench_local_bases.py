@@ -34,6 +34,7 @@ from typing import Any
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
+from scipy.stats import qmc
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -46,6 +47,7 @@ from softservo.reduction.build import DEFAULT_ECSW_TOL, build_from_snapshots
 from softservo.reduction.fingerprint import scene_fingerprint
 from softservo.reduction.local_build import LocalOptions, build_local
 from softservo.reduction.local_robot import LocalReducedRobot
+from softservo.reduction.sampling import nearest_neighbour_path
 from softservo.reduction.snapshot_file import load_snapshots, sampled_snapshots
 
 #: Sampling per mesh, as docs/reduction.md sampled them: 34k 40 with corners + 16 on faces, 70k
@@ -120,11 +122,48 @@ def cmd_sample(key: str, args: argparse.Namespace) -> None:
     )
 
 
+def held_reference(
+    key: str, scene: softservo.Scene, args: argparse.Namespace
+) -> tuple[np.ndarray, list[tuple], str]:
+    """Held-out commands and the full model there: bench_reduction's set, or with
+    --held-out-seed another Sobol set of the same size (a fresh check of settings chosen on
+    the first), cached beside it with the model's fingerprint."""
+    cache = Path(args.cache)
+    if not args.held_out_seed:
+        return br.held_out_reference(key, scene, args.held_out, cache)
+    n, seed = args.held_out, args.held_out_seed
+    file = cache / f"held-{key}-{n}-seed{seed}.npz"
+    stamp = json.dumps(scene_fingerprint(scene, scene.load_mesh()), sort_keys=True)
+    if file.is_file():
+        with np.load(file, allow_pickle=False) as z:
+            if str(z["fingerprint"]) == stamp:
+                ref = list(zip(z["effectors"], z["jacobians"], z["tensions"], strict=True))
+                return z["commands"], ref, f"cached {file}"
+    robot = softservo.Robot(scene)
+    points = qmc.Sobol(d=robot.n_actuators, scramble=True, seed=seed).random_base2(
+        int(np.ceil(np.log2(max(n, 2))))
+    )[:n]
+    zero = np.zeros(robot.n_actuators)
+    cmds = nearest_neighbour_path(np.vstack([zero, points * robot.max_displacement]))[1:]
+    t0 = time.perf_counter()
+    ref = br.reference(scene, cmds, ramp=False)
+    np.savez(
+        file,
+        commands=cmds,
+        effectors=np.array([r[0] for r in ref]),
+        jacobians=np.array([r[1] for r in ref]),
+        tensions=np.array([r[2] for r in ref]),
+        fingerprint=np.array(stamp),
+        seconds=time.perf_counter() - t0,
+    )
+    return cmds, ref, f"solved in this run ({time.perf_counter() - t0:.0f} s), saved to {file}"
+
+
 def cmd_held_out(key: str, args: argparse.Namespace) -> None:
     """The full model at the held-out commands (bench_reduction's generator and cache file)."""
     scene = scene_of(key)
     w0, c0 = time.perf_counter(), time.process_time()
-    cmds, _, source = br.held_out_reference(key, scene, args.held_out, Path(args.cache))
+    cmds, _, source = held_reference(key, scene, args)
     print(
         json.dumps(
             {
@@ -139,16 +178,18 @@ def cmd_held_out(key: str, args: argparse.Namespace) -> None:
 
 
 def parse_variant(text: str) -> dict[str, Any]:
-    """single:M or regions:K:M[:S], then optionally +E, @TOL and ~CHOICE.
+    """single:M or regions:K:M[:S], then optionally +E, @TOL and ~CHOICE[/H].
 
     M a number of modes or auto, S samples per region, E the samples nearest each region's
     centre its ECSW set is fitted on (a superset of its POD samples; ``softservo reduce
     --region-ecsw-samples E``), TOL the ECSW tolerance (default softservo reduce's), CHOICE
-    the online region choice (``--region-choice``: centre, samples). The choice does not
+    the online region choice (``--region-choice``: centre, samples), H its hysteresis
+    (``--hysteresis``; default the file's). The choice does not
     change the build: variants that differ only in it share one model file, and evaluate
     runs each with its own choice.
     """
     text, _, choice = text.partition("~")
+    choice, _, hysteresis = choice.partition("/")
     name = text
     text, _, tol = text.partition("@")
     text, _, ecsw_n = text.partition("+")
@@ -157,6 +198,7 @@ def parse_variant(text: str) -> dict[str, Any]:
     v["ecsw_samples"] = int(ecsw_n) if ecsw_n else 0
     v["name"] = name
     v["choice"] = choice or None
+    v["hysteresis"] = float(hysteresis) if hysteresis else None
     return v
 
 
@@ -290,7 +332,7 @@ def size_of(robot: Any) -> dict[str, Any]:
 def cmd_evaluate(key: str, args: argparse.Namespace) -> None:
     """Accuracy on the held-out set and interleaved step timing of every built variant."""
     scene = scene_of(key)
-    held, ref, source = br.held_out_reference(key, scene, args.held_out, Path(args.cache))
+    held, ref, source = held_reference(key, scene, args)
     if not source.startswith("cached"):
         print(f"held-out reference {source}", flush=True)
     names = args.variants.split(",")
@@ -303,16 +345,23 @@ def cmd_evaluate(key: str, args: argparse.Namespace) -> None:
         if file in loaded and isinstance(loaded[file][0], LocalReducedRobot):
             # Another choice on the same regions: their cores shared, states of its own, and
             # the file's own choice unless the variant names one.
-            first, own = loaded[file]
-            local = replace(first.local, choice=v["choice"] or own)
+            first, own, own_h = loaded[file]
+            local = replace(first.local, choice=v["choice"] or own, hysteresis=own_h)
             robot = LocalReducedRobot(scene, local, robots=first.robots)
         else:
             robot = load_reduced(scene, file)
-            loaded[file] = (robot, getattr(getattr(robot, "local", None), "choice", None))
+            own_local = getattr(robot, "local", None)
+            loaded[file] = (
+                robot,
+                getattr(own_local, "choice", None),
+                getattr(own_local, "hysteresis", None),
+            )
             if v["choice"] is not None:
                 if not isinstance(robot, LocalReducedRobot):
                     raise SystemExit(f"{text}: a region choice needs local bases")
                 robot.local = replace(robot.local, choice=v["choice"])
+        if v["hysteresis"] is not None:
+            robot.local = replace(robot.local, hysteresis=v["hysteresis"])
         results_choice = getattr(getattr(robot, "local", None), "choice", None)
         robot.state.rtol = RTOL
         robots[text] = robot
@@ -322,6 +371,7 @@ def cmd_evaluate(key: str, args: argparse.Namespace) -> None:
         results[text] = {
             **size_of(robot),
             "region_choice": results_choice,
+            "hysteresis": getattr(getattr(robot, "local", None), "hysteresis", None),
             "file": str(file),
             "build_wall_s": info.get("build_wall_s", meta.get("build_wall_s")),
             "build_cpu_s": info.get("build_cpu_s", meta.get("build_cpu_s")),
@@ -393,6 +443,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--samples", type=int, default=None, help="default per mesh (SAMPLING)")
     p.add_argument("--faces", type=int, default=None, help="default per mesh (SAMPLING)")
     p.add_argument("--held-out", type=int, default=100)
+    p.add_argument(
+        "--held-out-seed",
+        type=int,
+        default=0,
+        help="another held-out set: Sobol commands of this seed (0: bench_reduction's set)",
+    )
     p.add_argument("--variants", default="single:48,regions:2:auto,regions:3:auto,regions:4:auto")
     p.add_argument("--rebuild", action="store_true")
     p.add_argument(
