@@ -79,6 +79,8 @@ def main(argv: list[str] | None = None) -> int:
         help="breakdown of this command (mm, comma-separated) in one set of --variants",
     )
     p.add_argument("--neighbours", type=int, default=6, help="regions of the breakdown")
+    p.add_argument("--held-out", type=int, default=100, help="the held-out set --command is in")
+    p.add_argument("--held-out-seed", type=int, default=0, help="as bench_local_bases'")
     args = p.parse_args(argv)
     args.samples = args.faces = None
     scene = blb.scene_of(args.mesh)
@@ -192,14 +194,12 @@ def solve_reduced(
 def path_regions(
     scene: softservo.Scene,
     file: Path,
-    cache: Path,
-    held_n: int,
-    mesh: str,
+    args: argparse.Namespace,
     cmd: np.ndarray,
     choice: str | None,
 ) -> dict:
     """The region the held-out path (bench_local_bases' evaluate) solves `cmd` in."""
-    held, _, _ = blb.br.held_out_reference(mesh, scene, held_n, cache)
+    held, _, _ = blb.held_reference(args.mesh, scene, args)
     local = load_local(file)
     if choice is not None:
         local = replace(local, choice=choice)
@@ -219,7 +219,7 @@ def region_breakdown(
     variant = blb.parse_variant(name)
     file = blb.model_file(args.mesh, variant, Path(args.cache))
     cmd = np.array(cmd_mm) * 1e-3
-    path = path_regions(scene, file, Path(args.cache), 100, args.mesh, cmd, variant["choice"])
+    path = path_regions(scene, file, args, cmd, variant["choice"])
     local = path.pop("local")
     cmd = path.pop("held")  # the held-out command itself (`cmd_mm` is rounded)
     robot = softservo.Robot(scene)
