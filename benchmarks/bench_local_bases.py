@@ -34,6 +34,7 @@ from typing import Any
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
+from scipy.stats import qmc
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -42,11 +43,11 @@ import softservo
 from softservo.bench import RTOL, commands, ramp_to_circle
 from softservo.reduction import ReducedRobot, ReduceOptions, load_reduced
 from softservo.reduction.blas_threads import single_blas_thread
-from softservo.reduction.build import DEFAULT_ECSW_TOL, build_from_snapshots, pod_basis
+from softservo.reduction.build import DEFAULT_ECSW_TOL, build_from_snapshots
 from softservo.reduction.fingerprint import scene_fingerprint
-from softservo.reduction.local_build import LocalOptions, build_local, subset
-from softservo.reduction.local_file import LocalBasis
-from softservo.reduction.regions import region_centres, region_members
+from softservo.reduction.local_build import LocalOptions, build_local
+from softservo.reduction.local_robot import LocalReducedRobot
+from softservo.reduction.sampling import nearest_neighbour_path
 from softservo.reduction.snapshot_file import load_snapshots, sampled_snapshots
 
 #: Sampling per mesh, as docs/reduction.md sampled them: 34k 40 with corners + 16 on faces, 70k
@@ -121,11 +122,48 @@ def cmd_sample(key: str, args: argparse.Namespace) -> None:
     )
 
 
+def held_reference(
+    key: str, scene: softservo.Scene, args: argparse.Namespace
+) -> tuple[np.ndarray, list[tuple], str]:
+    """Held-out commands and the full model there: bench_reduction's set, or with
+    --held-out-seed another Sobol set of the same size (a fresh check of settings chosen on
+    the first), cached beside it with the model's fingerprint."""
+    cache = Path(args.cache)
+    if not args.held_out_seed:
+        return br.held_out_reference(key, scene, args.held_out, cache)
+    n, seed = args.held_out, args.held_out_seed
+    file = cache / f"held-{key}-{n}-seed{seed}.npz"
+    stamp = json.dumps(scene_fingerprint(scene, scene.load_mesh()), sort_keys=True)
+    if file.is_file():
+        with np.load(file, allow_pickle=False) as z:
+            if str(z["fingerprint"]) == stamp:
+                ref = list(zip(z["effectors"], z["jacobians"], z["tensions"], strict=True))
+                return z["commands"], ref, f"cached {file}"
+    robot = softservo.Robot(scene)
+    points = qmc.Sobol(d=robot.n_actuators, scramble=True, seed=seed).random_base2(
+        int(np.ceil(np.log2(max(n, 2))))
+    )[:n]
+    zero = np.zeros(robot.n_actuators)
+    cmds = nearest_neighbour_path(np.vstack([zero, points * robot.max_displacement]))[1:]
+    t0 = time.perf_counter()
+    ref = br.reference(scene, cmds, ramp=False)
+    np.savez(
+        file,
+        commands=cmds,
+        effectors=np.array([r[0] for r in ref]),
+        jacobians=np.array([r[1] for r in ref]),
+        tensions=np.array([r[2] for r in ref]),
+        fingerprint=np.array(stamp),
+        seconds=time.perf_counter() - t0,
+    )
+    return cmds, ref, f"solved in this run ({time.perf_counter() - t0:.0f} s), saved to {file}"
+
+
 def cmd_held_out(key: str, args: argparse.Namespace) -> None:
     """The full model at the held-out commands (bench_reduction's generator and cache file)."""
     scene = scene_of(key)
     w0, c0 = time.perf_counter(), time.process_time()
-    cmds, _, source = br.held_out_reference(key, scene, args.held_out, Path(args.cache))
+    cmds, _, source = held_reference(key, scene, args)
     print(
         json.dumps(
             {
@@ -140,12 +178,18 @@ def cmd_held_out(key: str, args: argparse.Namespace) -> None:
 
 
 def parse_variant(text: str) -> dict[str, Any]:
-    """single:M or regions:K:M[:S], then optionally +E and @TOL.
+    """single:M or regions:K:M[:S], then optionally +E, @TOL and ~CHOICE[/H].
 
     M a number of modes or auto, S samples per region, E the samples nearest each region's
-    centre its ECSW set is fitted on (a superset of its POD samples; `build_wide_ecsw`), TOL
-    the ECSW tolerance (default softservo reduce's).
+    centre its ECSW set is fitted on (a superset of its POD samples; ``softservo reduce
+    --region-ecsw-samples E``), TOL the ECSW tolerance (default softservo reduce's), CHOICE
+    the online region choice (``--region-choice``: centre, samples), H its hysteresis
+    (``--hysteresis``; default the file's). The choice does not
+    change the build: variants that differ only in it share one model file, and evaluate
+    runs each with its own choice.
     """
+    text, _, choice = text.partition("~")
+    choice, _, hysteresis = choice.partition("/")
     name = text
     text, _, tol = text.partition("@")
     text, _, ecsw_n = text.partition("+")
@@ -153,6 +197,8 @@ def parse_variant(text: str) -> dict[str, Any]:
     v["ecsw_tol"] = float(tol) if tol else DEFAULT_ECSW_TOL
     v["ecsw_samples"] = int(ecsw_n) if ecsw_n else 0
     v["name"] = name
+    v["choice"] = choice or None
+    v["hysteresis"] = float(hysteresis) if hysteresis else None
     return v
 
 
@@ -200,65 +246,22 @@ def cmd_build(key: str, args: argparse.Namespace) -> None:
         )
         w0, c0 = time.perf_counter(), time.process_time()
         with single_blas_thread():
-            if v["ecsw_samples"]:
-                model = build_wide_ecsw(scene, robot, snap, o, v, sample_s)
-            elif v["regions"] == 1:
+            if v["regions"] == 1:
                 model = build_from_snapshots(scene, robot, snap, o)
                 model.info.update(sample_seconds=sample_s)
             else:
-                local = LocalOptions(regions=v["regions"], per_region=v["per_region"])
+                local = LocalOptions(
+                    regions=v["regions"],
+                    per_region=v["per_region"],
+                    ecsw_samples=v["ecsw_samples"],
+                    choice=v["choice"] or "centre",
+                )
                 model = build_local(scene, robot, snap, o, local, sample_seconds=sample_s)
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
         model.info.update(build_wall_s=wall, build_cpu_s=cpu, build_load=os.getloadavg()[0])
         out.parent.mkdir(parents=True, exist_ok=True)
         model.save(out)
         print(f"{text}: built in {wall:.0f} s wall / {cpu:.0f} s CPU -> {out}", flush=True)
-
-
-def build_wide_ecsw(
-    scene: softservo.Scene,
-    robot: softservo.Robot,
-    snap: Any,
-    opts: ReduceOptions,
-    v: dict[str, Any],
-    sample_seconds: float,
-) -> LocalBasis:
-    """Local bases whose ECSW sets are fitted on more states than their POD (an experiment).
-
-    Regions and POD samples as `build_local`; each region's ECSW (and nothing else) is fitted
-    on the `ecsw_samples` samples nearest its centre, projected on its basis (the basis is
-    passed as the leading columns of a rank equal to its own, so `build_from_snapshots`
-    keeps it as it is).
-    """
-    if v["modes"] is None:
-        raise SystemExit("+E needs a fixed number of modes")
-    t0 = time.perf_counter()
-    local = LocalOptions(regions=v["regions"], per_region=v["per_region"])
-    scale = np.asarray(robot.max_displacement, dtype=np.float64)
-    centres = region_centres(snap.commands, scale, local.regions)
-    members = region_members(
-        snap.commands, centres, scale, local.samples_per_region(len(snap.commands))
-    )
-    wide = region_members(snap.commands, centres, scale, v["ecsw_samples"])
-    parts = []
-    for k, (rows, fit) in enumerate(zip(members, wide, strict=True)):
-        fit = np.union1d(fit, rows)
-        basis = pod_basis(subset(snap, rows), v["modes"])[0]
-        o = replace(opts, samples=len(fit), check_compliance=False)
-        part = build_from_snapshots(scene, robot, subset(snap, fit), o, leading=basis)
-        part.info.update(region=k, pod_samples=len(rows), ecsw_samples=len(fit))
-        parts.append(part)
-    info = {
-        "samples": len(snap.commands),
-        "samples_failed": int(snap.failed),
-        "region_samples": [len(m) for m in members],
-        "ecsw_region_samples": [int(p.info["ecsw_samples"]) for p in parts],
-        "modes": [p.modes for p in parts],
-        "ecsw_elements": [len(p.elements) for p in parts],
-        "sample_seconds": float(sample_seconds),
-        "build_seconds": float(time.perf_counter() - t0),
-    }
-    return LocalBasis(parts, centres, scale, local.hysteresis, info)
 
 
 def held_errors(robot: Any, cmds: np.ndarray, ref: list[tuple]) -> dict[str, Any]:
@@ -329,15 +332,37 @@ def size_of(robot: Any) -> dict[str, Any]:
 def cmd_evaluate(key: str, args: argparse.Namespace) -> None:
     """Accuracy on the held-out set and interleaved step timing of every built variant."""
     scene = scene_of(key)
-    held, ref, source = br.held_out_reference(key, scene, args.held_out, Path(args.cache))
+    held, ref, source = held_reference(key, scene, args)
     if not source.startswith("cached"):
         print(f"held-out reference {source}", flush=True)
     names = args.variants.split(",")
     robots = {}
     results: dict[str, Any] = {}
+    loaded: dict[Path, tuple[Any, str | None]] = {}
     for text in names:
-        file = model_file(key, parse_variant(text), Path(args.cache))
-        robot = load_reduced(scene, file)
+        v = parse_variant(text)
+        file = model_file(key, v, Path(args.cache))
+        if file in loaded and isinstance(loaded[file][0], LocalReducedRobot):
+            # Another choice on the same regions: their cores shared, states of its own, and
+            # the file's own choice unless the variant names one.
+            first, own, own_h = loaded[file]
+            local = replace(first.local, choice=v["choice"] or own, hysteresis=own_h)
+            robot = LocalReducedRobot(scene, local, robots=first.robots)
+        else:
+            robot = load_reduced(scene, file)
+            own_local = getattr(robot, "local", None)
+            loaded[file] = (
+                robot,
+                getattr(own_local, "choice", None),
+                getattr(own_local, "hysteresis", None),
+            )
+            if v["choice"] is not None:
+                if not isinstance(robot, LocalReducedRobot):
+                    raise SystemExit(f"{text}: a region choice needs local bases")
+                robot.local = replace(robot.local, choice=v["choice"])
+        if v["hysteresis"] is not None:
+            robot.local = replace(robot.local, hysteresis=v["hysteresis"])
+        results_choice = getattr(getattr(robot, "local", None), "choice", None)
         robot.state.rtol = RTOL
         robots[text] = robot
         with np.load(file, allow_pickle=False) as z:
@@ -345,6 +370,8 @@ def cmd_evaluate(key: str, args: argparse.Namespace) -> None:
         info = robot.basis.info if isinstance(robot, ReducedRobot) else robot.local.info
         results[text] = {
             **size_of(robot),
+            "region_choice": results_choice,
+            "hysteresis": getattr(getattr(robot, "local", None), "hysteresis", None),
             "file": str(file),
             "build_wall_s": info.get("build_wall_s", meta.get("build_wall_s")),
             "build_cpu_s": info.get("build_cpu_s", meta.get("build_cpu_s")),
@@ -416,6 +443,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--samples", type=int, default=None, help="default per mesh (SAMPLING)")
     p.add_argument("--faces", type=int, default=None, help="default per mesh (SAMPLING)")
     p.add_argument("--held-out", type=int, default=100)
+    p.add_argument(
+        "--held-out-seed",
+        type=int,
+        default=0,
+        help="another held-out set: Sobol commands of this seed (0: bench_reduction's set)",
+    )
     p.add_argument("--variants", default="single:48,regions:2:auto,regions:3:auto,regions:4:auto")
     p.add_argument("--rebuild", action="store_true")
     p.add_argument(
