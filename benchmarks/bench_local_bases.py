@@ -34,7 +34,6 @@ from typing import Any
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
-from scipy.stats import qmc
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -47,7 +46,6 @@ from softservo.reduction.build import DEFAULT_ECSW_TOL, build_from_snapshots
 from softservo.reduction.fingerprint import scene_fingerprint
 from softservo.reduction.local_build import LocalOptions, build_local
 from softservo.reduction.local_robot import LocalReducedRobot
-from softservo.reduction.sampling import nearest_neighbour_path
 from softservo.reduction.snapshot_file import load_snapshots, sampled_snapshots
 
 #: Sampling per mesh, as docs/reduction.md sampled them: 34k 40 with corners + 16 on faces, 70k
@@ -128,35 +126,8 @@ def held_reference(
     """Held-out commands and the full model there: bench_reduction's set, or with
     --held-out-seed another Sobol set of the same size (a fresh check of settings chosen on
     the first), cached beside it with the model's fingerprint."""
-    cache = Path(args.cache)
-    if not args.held_out_seed:
-        return br.held_out_reference(key, scene, args.held_out, cache)
-    n, seed = args.held_out, args.held_out_seed
-    file = cache / f"held-{key}-{n}-seed{seed}.npz"
-    stamp = json.dumps(scene_fingerprint(scene, scene.load_mesh()), sort_keys=True)
-    if file.is_file():
-        with np.load(file, allow_pickle=False) as z:
-            if str(z["fingerprint"]) == stamp:
-                ref = list(zip(z["effectors"], z["jacobians"], z["tensions"], strict=True))
-                return z["commands"], ref, f"cached {file}"
-    robot = softservo.Robot(scene)
-    points = qmc.Sobol(d=robot.n_actuators, scramble=True, seed=seed).random_base2(
-        int(np.ceil(np.log2(max(n, 2))))
-    )[:n]
-    zero = np.zeros(robot.n_actuators)
-    cmds = nearest_neighbour_path(np.vstack([zero, points * robot.max_displacement]))[1:]
-    t0 = time.perf_counter()
-    ref = br.reference(scene, cmds, ramp=False)
-    np.savez(
-        file,
-        commands=cmds,
-        effectors=np.array([r[0] for r in ref]),
-        jacobians=np.array([r[1] for r in ref]),
-        tensions=np.array([r[2] for r in ref]),
-        fingerprint=np.array(stamp),
-        seconds=time.perf_counter() - t0,
-    )
-    return cmds, ref, f"solved in this run ({time.perf_counter() - t0:.0f} s), saved to {file}"
+    seed = args.held_out_seed or br.HELD_OUT_SEED
+    return br.held_out_reference(key, scene, args.held_out, Path(args.cache), seed=seed)
 
 
 def cmd_held_out(key: str, args: argparse.Namespace) -> None:

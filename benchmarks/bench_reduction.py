@@ -168,23 +168,27 @@ def reference(scene: softservo.Scene, cmds: np.ndarray, ramp: bool) -> list[tupl
     return out
 
 
-def held_out_commands(n_cables: int, limits: np.ndarray, n: int) -> np.ndarray:
+def held_out_commands(
+    n_cables: int, limits: np.ndarray, n: int, seed: int = HELD_OUT_SEED
+) -> np.ndarray:
     """`n` commands over the whole box (a Sobol sequence other than the training one).
 
     Visited along a nearest-neighbour path from zero, so each full reference solve starts near
-    its solution.
+    its solution. Another `seed` gives another set (a fresh check of settings chosen on the
+    first).
     """
-    points = qmc.Sobol(d=n_cables, scramble=True, seed=HELD_OUT_SEED).random_base2(
+    points = qmc.Sobol(d=n_cables, scramble=True, seed=seed).random_base2(
         int(np.ceil(np.log2(max(n, 2))))
     )[:n]
     return nearest_neighbour_path(np.vstack([np.zeros(n_cables), points * limits]))[1:]
 
 
 def held_out_reference(
-    key: str, scene: softservo.Scene, n: int, cache: Path
+    key: str, scene: softservo.Scene, n: int, cache: Path, seed: int = HELD_OUT_SEED
 ) -> tuple[np.ndarray, list[tuple], str]:
     """Held-out commands and their full-model reference, from the cache when it fits the scene."""
-    file = cache / f"held-{key}-{n}.npz"
+    suffix = "" if seed == HELD_OUT_SEED else f"-seed{seed}"
+    file = cache / f"held-{key}-{n}{suffix}.npz"
     stamp = json.dumps(scene_fingerprint(scene, scene.load_mesh()), sort_keys=True)
     if file.is_file():
         with np.load(file, allow_pickle=False) as z:
@@ -192,7 +196,7 @@ def held_out_reference(
                 ref = list(zip(z["effectors"], z["jacobians"], z["tensions"], strict=True))
                 return z["commands"], ref, f"cached {file}"
     robot = softservo.Robot(scene)
-    cmds = held_out_commands(robot.n_actuators, robot.max_displacement, n)
+    cmds = held_out_commands(robot.n_actuators, robot.max_displacement, n, seed)
     t0 = time.perf_counter()
     ref = reference(scene, cmds, ramp=False)
     cache.mkdir(parents=True, exist_ok=True)
