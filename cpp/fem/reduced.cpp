@@ -100,6 +100,7 @@ bool factor_tangent(const ReducedModel& m, ReducedState& st) {
   }
   st.factored_lambda = st.lambda;
   st.factor_current = true;
+  st.factor_of_K = true;
   return true;
 }
 
@@ -113,6 +114,7 @@ void solve_responses(ReducedState& st) {
 void tangent_at_q(const ReducedModel& m, ReducedState& st) {
   reduced_passes::tangent(m, st, st.settings.tangent);
   st.factor_current = false;
+  st.factor_of_K = false;
   st.q_tangent = st.q;
   st.tangent_current = true;
 }
@@ -178,12 +180,20 @@ VecX step_tensions(const ReducedModel& m, ReducedState& st, const MatX& W, const
 // Waa, Wea, J at the converged state: from its own tangent, or from the last iterate's when
 // the final Newton correction was within settings.tangent_reuse of |q|.
 void update_compliance(const ReducedModel& m, ReducedState& st) {
+  bool last_iterate = false;
   if (!st.tangent_current) {
     const double moved = (st.q - st.q_tangent).norm();
     const double reuse = st.settings.tangent_reuse * st.q.norm();
-    if (!(moved <= reuse)) tangent_at_q(m, st);
+    last_iterate = moved <= reuse;
+    if (!last_iterate) tangent_at_q(m, st);
   }
-  if (factor_tangent(m, st)) solve_responses(st);
+  // The last iterate's tangent is taken with its factor (the cables' stiffness of that
+  // iterate, within the same order of the final correction): one factorisation a step fewer.
+  if (last_iterate && st.factor_of_K) {
+    solve_responses(st);  // K^-1 Ha^T for the converged state's Ha
+  } else if (factor_tangent(m, st)) {
+    solve_responses(st);
+  }
   st.Waa.noalias() = st.Ha.lazyProduct(st.Y);
   st.Wea.noalias() = m.effector_map.lazyProduct(st.Y);
   const Eigen::LDLT<MatX> waa(st.Waa);
@@ -221,8 +231,10 @@ void newton(const ReducedModel& m, ReducedState& st) {
                              it);
     }
     if (it > 0 && !st.tangent_current) tangent_at_q(m, st);
-    // The first iteration usually finds the factor and K^-1 Ha^T of the last equilibrium.
-    if (factor_tangent(m, st)) solve_responses(st);
+    // The first iteration (a chord step: its tangent is the last solve's) takes the factor and
+    // K^-1 Ha^T the last equilibrium left, whatever cables they were factored with.
+    const bool chord = it == 0 && st.factor_of_K;
+    if (!chord && factor_tangent(m, st)) solve_responses(st);
     st.dq0 = m.gravity - st.f_int;
     st.llt.solve_in_place(st.dq0);
     st.W.noalias() = st.Ha.lazyProduct(st.Y);
@@ -255,6 +267,7 @@ void newton(const ReducedModel& m, ReducedState& st) {
     if (with_tangent) {
       st.q_tangent = st.q;
       st.tangent_current = true;
+      st.factor_of_K = false;
     }
     st.lambda = st.lam;
     evaluate_points(m, st, st.q);
@@ -295,6 +308,7 @@ void restore(ReducedState& st, const ReducedSaved& s) {
   st.evaluated = false;
   st.tangent_current = false;
   st.factor_current = false;
+  st.factor_of_K = false;
 }
 
 // Solves for the commands in st (targets), retrying through intermediate commands from the

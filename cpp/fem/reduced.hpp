@@ -143,6 +143,10 @@ struct ReducedState {
   // llt holds K + sum_c lambda_c d^2 L_c/dq^2 for the current K, cable Hessians and
   // factored_lambda (then the first Newton iteration of the next solve reuses it).
   bool factor_current = false;
+  // llt holds the current K with the cables of an earlier iterate (their geometric stiffness
+  // at its positions and tensions): good enough for a chord step and, after a final correction
+  // within tangent_reuse, for Waa, Wea and J (see update_compliance).
+  bool factor_of_K = false;
   VecX factored_lambda;
   MatX Kt, Y, W;
   VecX seg_grad;  // S_j^T u of a cable segment
