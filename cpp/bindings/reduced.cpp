@@ -146,8 +146,9 @@ tensions, and Waa, Wea, J at the last equilibrium.)doc")
       .def_property(
           "avx512", [](const fem::ReducedState& st) { return st.settings.avx512; },
           [](fem::ReducedState& st, bool v) { st.settings.avx512 = v; },
-          "The tangent's rank-4 updates in AVX-512 registers where the CPU has them (True by "
-          "default; False: AVX2 on every CPU, for comparisons).")
+          "The element passes (force side and the tangent's rank-4 updates) in eight AVX-512 "
+          "lanes where the CPU has them (True by default; False: four AVX2 lanes on every CPU, "
+          "for comparisons).")
       .def(
           "reset", [](fem::ReducedState& st) { fem::reduced_reset(*st.model, st); }, Release(),
           "Rest shape, zero commands and tensions (no solve).")

@@ -77,7 +77,8 @@ struct ReducedSettings {
   // at most this fraction of |q| (the tangent then differs from the converged one by that
   // order); otherwise, and with 0, the tangent is evaluated at the converged state.
   double tangent_reuse = 1e-3;
-  // The tangent's rank-4 updates in AVX-512 registers when the CPU has them (else AVX2/SSE).
+  // The eight-lane AVX-512 element passes (force side and rank-4 updates) when the CPU has
+  // them; else, and with false, the four-lane ones.
   bool avx512 = true;
 };
 
@@ -136,7 +137,7 @@ struct ReducedState {
   MatX element_FR;
   VecX Zc, Wc;
   VecX qp;  // q, padded
-  MatX fl;  // f_int per lane of the force pass (4 x padded_modes)
+  MatX fl;  // f_int per lane of the force pass (4 or 8 x padded_modes)
   // The element part of K per accumulator lane (4 or 8 x padded_modes^2, column j P + i: K(i, j)).
   MatX Kl;
   SmallCholesky llt;

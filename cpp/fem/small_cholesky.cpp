@@ -39,10 +39,7 @@ bool SmallCholesky::compute(const Eigen::MatrixXd& A) {
     for (Eigen::Index c = 0; c < 4; ++c) {
       const Eigen::Index j = jb + c;
       double* cj = panel + c * P;
-      if (j >= n_) {
-        cj[j] = 1.0;  // padding: identity, never read by the solves for real entries
-        continue;
-      }
+      if (j >= n_) continue;  // padding: left zero, read by nothing
       for (Eigen::Index k = jb; k < j; ++k) {
         const double* ck = l + k * P;
         const double ljk = ck[j];
