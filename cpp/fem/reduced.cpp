@@ -6,6 +6,7 @@
 #include "fem/cable_commands.hpp"
 #include "fem/errors.hpp"
 #include "fem/lcp.hpp"
+#include "fem/reduced_lanes8.hpp"
 #include "fem/reduced_passes.hpp"
 
 namespace fem {
@@ -457,7 +458,10 @@ ReducedModel build_reduced_model(ReducedModel s) {
       }
     }
   }
-  s.element_maps = MatX();  // the passes read element_maps4 only
+  s.padded_modes8 = (r + 7) / 8 * 8;
+  s.element_maps_t.setZero(s.padded_modes8, static_cast<Eigen::Index>(9) * s.n_elements);
+  s.element_maps_t.topRows(r) = s.element_maps.cast<float>();
+  s.element_maps = MatX();  // the passes read element_maps4 and element_maps_t only
   return s;
 }
 
@@ -485,6 +489,8 @@ void reduced_reset(const ReducedModel& m, ReducedState& st) {
   st.fl.setZero(4, m.padded_modes);
   st.Zc.setZero(16 * m.padded_modes * kTangentBlocks);
   st.Wc.setZero(16 * m.padded_modes * kTangentBlocks);
+  st.chunk_zw.setZero(chunk_w_offset(m) + 4 * lanes8::kChunkElements * m.padded_modes8);
+  st.chunk_coef.setZero(lanes8::kTangentCoefficients * lanes8::kChunkElements);
   st.seg_grad.setZero(r);
   st.factor_current = false;
   st.Waa.setZero(na, na);

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "fem/corotational.hpp"
+#include "fem/reduced_lanes8.hpp"
 #include "fem/small_cholesky.hpp"
 #include "fem/types.hpp"
 
@@ -47,11 +48,15 @@ struct ReducedModel {
   // rounding is applied to the whole model (K_const, the forces and the tangent all come from
   // the rounded maps; docs/reduction.md, "single-precision maps").
   Eigen::MatrixXf element_maps4;  // (36 padded_modes) x n_blocks
-  VecX element_weights;           // w_e V_e (m^3)
-  VecX element_weights4;          // the same, padded with zeros to 4 n_blocks
-  int n_blocks = 0;               // ceil(n_elements / 4)
-  VecX gravity;                   // V^T f_gravity (reduced, N m)
-  MatX K_const;                   // sum_e w_e V_e 2 mu A_e^T A_e: the constant part of the tangent
+  // The same maps with the modes contiguous, for the AVX-512 tangent pass (its vectors run along
+  // the modes): column 9 e + k holds A_e(k, :), zero past `modes` (padded_modes8 x 9 n_elements).
+  int padded_modes8 = 0;  // modes rounded up to a multiple of 8
+  Eigen::MatrixXf element_maps_t;
+  VecX element_weights;   // w_e V_e (m^3)
+  VecX element_weights4;  // the same, padded with zeros to 4 n_blocks
+  int n_blocks = 0;       // ceil(n_elements / 4)
+  VecX gravity;           // V^T f_gravity (reduced, N m)
+  MatX K_const;           // sum_e w_e V_e 2 mu A_e^T A_e: the constant part of the tangent
   // Derived: every cable segment's constant map S = B_j - B_{j-1} (3 x r, B_{-1} = 0, segment j
   // from the pull point or attachment j - 1 to attachment j), transposed, side by side: columns
   // [3 g, 3 g + 3) for segment g, the cables' segments in order (r x 3 n_segments).
@@ -104,6 +109,12 @@ struct ReducedSaved {
 // Blocks of four elements per chunk of the tangent pass (their Z_e and c_e Z_e stay in cache).
 constexpr int kTangentBlocks = 4;
 
+// Where W_e starts in ReducedState::chunk_zw: past Z_e and 72 doubles more, so that W's stores
+// do not fall 4 KB apart from the loads of Z that follow them (4K aliasing stalls the loads).
+inline int chunk_w_offset(const ReducedModel& m) {
+  return 4 * lanes8::kChunkElements * m.padded_modes8 + 72;
+}
+
 struct ReducedState {
   explicit ReducedState(std::shared_ptr<const ReducedModel> model);
 
@@ -138,8 +149,12 @@ struct ReducedState {
   VecX Zc, Wc;
   VecX qp;  // q, padded
   MatX fl;  // f_int per lane of the force pass (4 or 8 x padded_modes)
-  // The element part of K per accumulator lane (4 or 8 x padded_modes^2, column j P + i: K(i, j)).
+  // The element part of K: per accumulator lane in the four-lane path (4 x padded_modes^2,
+  // column j P + i: K(i, j)); in the AVX-512 path K itself (padded_modes8 x padded_modes8).
   MatX Kl;
+  VecX chunk_coef;  // the AVX-512 tangent's coefficients of a chunk (reduced_lanes8.hpp)
+  // Its Z_e, then (from chunk_w_offset) W_e, 4 rows of padded_modes8 per element of a chunk.
+  VecX chunk_zw;
   SmallCholesky llt;
   // llt holds K + sum_c lambda_c d^2 L_c/dq^2 for the current K, cable Hessians and
   // factored_lambda (then the first Newton iteration of the next solve reuses it).

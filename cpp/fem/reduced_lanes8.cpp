@@ -220,10 +220,126 @@ unsigned force_pair_impl(const ForcePair& p) {
   return 0;
 }
 
+// Z_e and W_e of chunk element l, eight modes a vector: z_c = sum_k g_e(k, c) A_e(k, :) with
+// g = (vec R, vec R[e_k]x) as reduced_passes' block_columns, then w = c z in a second sweep over
+// Z (R and c together would not leave registers for the maps).
+void chunk_columns(const TangentChunk& t, int l) {
+  const double* g = t.coef + kTangentCoefficients * l;
+  const int P = t.modes8;
+  const float* A = t.maps + 9 * P * l;
+  double* Z = t.Z + 4 * P * l;
+  double* W = t.W + 4 * P * l;
+  V R[9];
+  for (int k = 0; k < 9; ++k) R[k] = splat(g[k]);
+  for (int v = 0; v < P; v += 8) {
+    V a[9];
+    for (int k = 0; k < 9; ++k) a[k] = load(A + k * P + v);
+    V z[4];
+    for (int row = 0; row < 3; ++row) {
+      // Entries (row, column 0 / 1 / 2) of dF, and R(row, 0..2).
+      const V &a0 = a[row], &a1 = a[3 + row], &a2 = a[6 + row];
+      const V &r0 = R[row], &r1 = R[3 + row], &r2 = R[6 + row];
+      const V t0 = a0 * r0 + a1 * r1 + a2 * r2, t1 = a1 * r2 - a2 * r1;
+      const V t2 = a2 * r0 - a0 * r2, t3 = a0 * r1 - a1 * r0;
+      z[0] = row == 0 ? t0 : z[0] + t0;
+      z[1] = row == 0 ? t1 : z[1] + t1;
+      z[2] = row == 0 ? t2 : z[2] + t2;
+      z[3] = row == 0 ? t3 : z[3] + t3;
+    }
+    for (int c = 0; c < 4; ++c) _mm512_storeu_pd(Z + c * P + v, z[c]);
+  }
+  V C[9];  // c(d, c) at C[d + 3 c]
+  for (int k = 0; k < 9; ++k) C[k] = splat(g[9 + k]);
+  const V c00 = splat(g[18]);
+  for (int v = 0; v < P; v += 8) {
+    const V z1 = load(Z + P + v), z2 = load(Z + 2 * P + v), z3 = load(Z + 3 * P + v);
+    _mm512_storeu_pd(W + v, load(Z + v) * c00);
+    for (int c = 0; c < 3; ++c) {
+      _mm512_storeu_pd(W + (c + 1) * P + v, z1 * C[3 * c] + z2 * C[1 + 3 * c] + z3 * C[2 + 3 * c]);
+    }
+  }
+}
+
+// K(8 iv0 .., j0 .. j0 + kCols) += sum over the chunk's rows k of Z(k, rows) W(k, j): kRows
+// vectors of eight rows by kCols columns of accumulators in registers over the whole chunk.
+template <int kRows, int kCols>
+void update_tile(const TangentChunk& t, int iv0, int j0) {
+  const int P = t.modes8, rows = 4 * t.elements;
+  V acc[kRows][kCols];
+  double* K = t.K + static_cast<long>(j0) * P + 8 * iv0;
+  for (int q = 0; q < kCols; ++q) {
+    for (int r = 0; r < kRows; ++r) acc[r][q] = load(K + q * P + 8 * r);
+  }
+  const double* z = t.Z + 8 * iv0;
+  const double* w = t.W + j0;
+  for (int k = 0; k < rows; ++k, z += P, w += P) {
+    V zr[kRows];
+    for (int r = 0; r < kRows; ++r) zr[r] = load(z + 8 * r);
+    for (int q = 0; q < kCols; ++q) {
+      const V b = splat(w[q]);
+      for (int r = 0; r < kRows; ++r) acc[r][q] += zr[r] * b;
+    }
+  }
+  for (int q = 0; q < kCols; ++q) {
+    for (int r = 0; r < kRows; ++r) _mm512_storeu_pd(K + q * P + 8 * r, acc[r][q]);
+  }
+}
+
+// update_tile for n (1 .. 6) row vectors and four columns.
+void update_tile4(const TangentChunk& t, int n, int iv0, int j0) {
+  switch (n) {
+    case 1:
+      update_tile<1, 4>(t, iv0, j0);
+      break;
+    case 2:
+      update_tile<2, 4>(t, iv0, j0);
+      break;
+    case 3:
+      update_tile<3, 4>(t, iv0, j0);
+      break;
+    case 4:
+      update_tile<4, 4>(t, iv0, j0);
+      break;
+    case 5:
+      update_tile<5, 4>(t, iv0, j0);
+      break;
+    default:
+      update_tile<6, 4>(t, iv0, j0);
+      break;
+  }
+}
+
+// The lower triangle of K += Z^T W by columns of eight: up to three row vectors take all eight
+// columns at once (at most 24 accumulators), more go four columns and six row vectors a tile.
+void chunk_update(const TangentChunk& t) {
+  const int blocks = t.modes8 / 8;
+  for (int m = 0; m < blocks; ++m) {
+    const int n = blocks - m;
+    if (n == 1) {
+      update_tile<1, 8>(t, m, 8 * m);
+    } else if (n == 2) {
+      update_tile<2, 8>(t, m, 8 * m);
+    } else if (n == 3) {
+      update_tile<3, 8>(t, m, 8 * m);
+    } else {
+      for (int half = 0; half < 2; ++half) {
+        for (int iv = m; iv < blocks; iv += 6) {
+          update_tile4(t, blocks - iv < 6 ? blocks - iv : 6, iv, 8 * m + 4 * half);
+        }
+      }
+    }
+  }
+}
+
 }  // namespace
 
 unsigned force_pair(const ForcePair& p) {
   return p.maps[1] ? force_pair_impl<true>(p) : force_pair_impl<false>(p);
+}
+
+void tangent_chunk(const TangentChunk& t) {
+  for (int l = 0; l < t.elements; ++l) chunk_columns(t, l);
+  chunk_update(t);
 }
 
 }  // namespace fem::lanes8

@@ -256,7 +256,9 @@ inline __attribute__((always_inline)) void lane_tile(double* Kl, const double* Z
   }
 }
 
-// The lower triangle (in 4 x 2 tiles) of the lane sums st.Kl += Z W^T over the chunk.
+// The lower triangle (in 4 x 2 tiles) of the lane sums st.Kl += Z W^T over the chunk, or
+// (first) written over it: the tiles of the first chunk cover every entry finish_tangent reads,
+// so st.Kl needs no zeroing.
 void lane_update(ReducedState& st, int P, int slots, bool first) {
   for (int j = 0; j < P; j += 2) {
     for (int i = j / 4 * 4; i < P; i += 4) {
@@ -265,41 +267,10 @@ void lane_update(ReducedState& st, int P, int slots, bool first) {
   }
 }
 
-#ifdef FEM_REDUCED_AVX512
-// The same sums with AVX-512 (the core is compiled without it; this function alone targets it
-// and runs only where the CPU has it): 4 x 4 tiles of eight-wide accumulators, each holding the
-// products of two of the four columns c of Z and W for the four lanes (finish_tangent sums all
-// eight). K(i, j) += sum over slots, c and lanes of Z W, as lane_tile's.
-__attribute__((target("avx512f"))) void lane_update8(double* Kl, const double* Z, const double* W,
-                                                     int P, int slots, bool first) {
-  const int stride = 16 * P;
-  for (int j = 0; j < P; j += 4) {
-    for (int i = j; i < P; i += 4) {
-      __m512d acc[4][4];
-      for (int r = 0; r < 4; ++r) {
-        for (int q = 0; q < 4; ++q) {
-          acc[r][q] = first ? _mm512_setzero_pd() : _mm512_loadu_pd(Kl + 8 * ((j + q) * P + i + r));
-        }
-      }
-      const double* zi = Z + 16 * i;
-      const double* wj = W + 16 * j;
-      for (int s = 0; s < slots; ++s, zi += stride, wj += stride) {
-        for (int h = 0; h < 16; h += 8) {
-          __m512d z[4], w[4];
-          for (int q = 0; q < 4; ++q) w[q] = _mm512_loadu_pd(wj + 16 * q + h);
-          for (int r = 0; r < 4; ++r) z[r] = _mm512_loadu_pd(zi + 16 * r + h);
-          for (int r = 0; r < 4; ++r) {
-            for (int q = 0; q < 4; ++q) acc[r][q] = _mm512_fmadd_pd(z[r], w[q], acc[r][q]);
-          }
-        }
-      }
-      for (int r = 0; r < 4; ++r) {
-        for (int q = 0; q < 4; ++q) _mm512_storeu_pd(Kl + 8 * ((j + q) * P + i + r), acc[r][q]);
-      }
-    }
-  }
-}
-
+// The AVX-512 passes (reduced_lanes8.cpp: the force side two blocks at a time, the tangent by
+// chunks of eight elements along the modes) where the CPU has them and settings.avx512 asks;
+// else force_block's and block_columns' four lanes.
+#if defined(FEM_REDUCED_AVX512) && defined(FEM_HAVE_LANES8)
 bool cpu_has_avx512() {
   static const bool yes = [] {
     __builtin_cpu_init();
@@ -307,17 +278,8 @@ bool cpu_has_avx512() {
   }();
   return yes;
 }
-#else
-bool cpu_has_avx512() { return false; }
-#endif
 
-// Accumulator lanes per entry of K in st.Kl: 8 with AVX-512, else 4.
-int kl_lanes(const ReducedState& st) { return st.settings.avx512 && cpu_has_avx512() ? 8 : 4; }
-
-// The force side in eight lanes (reduced_lanes8.cpp, two blocks at a time) with AVX-512, under
-// the same switch as the rank-4 updates; else force_block's four.
-#if defined(FEM_REDUCED_AVX512) && defined(FEM_HAVE_LANES8)
-bool eight_lanes(const ReducedState& st) { return kl_lanes(st) == 8; }
+bool eight_lanes(const ReducedState& st) { return st.settings.avx512 && cpu_has_avx512(); }
 
 // lanes8::PolarFallback: polar_rotation for the lanes where the eight-lane iteration gave up, as
 // force_block does it.
@@ -357,14 +319,48 @@ int force_pair(const ReducedModel& m, ReducedState& st, int b, bool two) {
   const unsigned inverted = lanes8::force_pair(p);
   return inverted ? 4 * b + __builtin_ctz(inverted) : -1;
 }
+// The tangent of elements e0 .. e0 + count - 1 (count <= 8, from one pair of blocks) added to
+// st.Kl: their coefficients from element_FR, then lanes8::tangent_chunk.
+void tangent_elements(const ReducedModel& m, ReducedState& st, int e0, int count,
+                      TangentKind kind) {
+  double* coef = st.chunk_coef.data();
+  for (int n = 0; n < count; ++n, coef += lanes8::kTangentCoefficients) {
+    const int e = e0 + n, l = e % 4;
+    const double* fr = st.element_FR.col(e / 4).data();
+    const double w = m.element_weights4[e];
+    for (int k = 0; k < 9; ++k) coef[k] = fr[4 * (9 + k) + l];
+    if (kind == TangentKind::Consistent) {
+      for (int k = 0; k < 9; ++k) coef[9 + k] = w * fr[4 * (18 + k) + l];
+    } else {
+      Mat3 Fe, Re;
+      for (int k = 0; k < 9; ++k) {
+        Fe(k % 3, k / 3) = fr[4 * k + l];
+        Re(k % 3, k / 3) = fr[4 * (9 + k) + l];
+      }
+      bool projected = false;
+      const Mat3 D = corotational_twist(Fe, Re, m.mu, m.lambda, kind, projected);
+      for (int k = 0; k < 9; ++k) coef[9 + k] = w * D(k % 3, k / 3);
+    }
+    coef[18] = m.lambda * w;
+  }
+  lanes8::TangentChunk t;
+  t.maps = m.element_maps_t.data() + static_cast<Eigen::Index>(9) * m.padded_modes8 * e0;
+  t.coef = st.chunk_coef.data();
+  t.elements = count;
+  t.modes8 = m.padded_modes8;
+  t.Z = st.chunk_zw.data();
+  t.W = t.Z + chunk_w_offset(m);
+  t.K = st.Kl.data();
+  lanes8::tangent_chunk(t);
+}
 #else
 bool eight_lanes(const ReducedState&) { return false; }
 int force_pair(const ReducedModel&, ReducedState&, int, bool) { return -1; }
+void tangent_elements(const ReducedModel&, ReducedState&, int, int, TangentKind) {}
 #endif
 
-// Forces of blocks b0 .. b0 + count - 1 (pairs in eight lanes, else one by one; a chunk of the
-// fused pass holds whole pairs but the last). Returns the first inverted element, or -1.
-static_assert(kTangentBlocks % 2 == 0, "pairs of blocks must not straddle chunks");
+// Forces of blocks b0 .. b0 + count - 1 (pairs in eight lanes, else one by one). Returns the
+// first inverted element, or -1.
 int force_blocks(const ReducedModel& m, ReducedState& st, int b0, int count) {
   const bool eight = eight_lanes(st);
   const int end = b0 + count;
@@ -373,18 +369,6 @@ int force_blocks(const ReducedModel& m, ReducedState& st, int b0, int count) {
     if (bad >= 0) return bad;
   }
   return -1;
-}
-
-// The chunk's products added to st.Kl, or (first) written over it: the tiles of the first chunk
-// cover every entry finish_tangent reads, so st.Kl needs no zeroing.
-void update_chunk(ReducedState& st, int P, int slots, bool first) {
-#ifdef FEM_REDUCED_AVX512
-  if (st.Kl.rows() == 8) {
-    lane_update8(st.Kl.data(), st.Zc.data(), st.Wc.data(), P, slots, first);
-    return;
-  }
-#endif
-  lane_update(st, P, slots, first);
 }
 
 void start_forces(const ReducedModel& m, ReducedState& st, const VecX& q) {
@@ -401,31 +385,31 @@ void finish_forces(const ReducedModel& m, ReducedState& st) {
 
 void start_tangent(const ReducedModel& m, ReducedState& st) {
   ++st.stats.tangent_evaluations;
-  const int lanes = kl_lanes(st);
+  if (eight_lanes(st)) {
+    st.Kl.setZero(m.padded_modes8, m.padded_modes8);  // the chunks add to it
+    return;
+  }
   const Eigen::Index n = static_cast<Eigen::Index>(m.padded_modes) * m.padded_modes;
   if (m.n_blocks == 0) {
-    st.Kl.setZero(lanes, n);
+    st.Kl.setZero(4, n);
   } else {
-    st.Kl.resize(lanes, n);  // written by the first chunk
+    st.Kl.resize(4, n);  // written by the first chunk
   }
 }
 
-// K = K_const + the lane sums (lower triangle).
+// K = K_const + the element part (lower triangle): st.Kl itself in the AVX-512 path, else the
+// sums of its lanes.
 void finish_tangent(const ReducedModel& m, ReducedState& st) {
   const int r = m.modes, P = m.padded_modes;
-  const Eigen::Index L = st.Kl.rows();
   st.K = m.K_const;
+  if (eight_lanes(st)) {
+    for (int j = 0; j < r; ++j) st.K.col(j).segment(j, r - j) += st.Kl.col(j).segment(j, r - j);
+    return;
+  }
   for (int j = 0; j < r; ++j) {
-    const double* kl = st.Kl.data() + L * j * P;
-    if (L == 8) {
-      for (int i = j; i < r; ++i) {
-        const double* k = kl + 8 * i;
-        st.K(i, j) += ((k[0] + k[1]) + (k[2] + k[3])) + ((k[4] + k[5]) + (k[6] + k[7]));
-      }
-    } else {
-      for (int i = j; i < r; ++i) {
-        st.K(i, j) += (kl[4 * i] + kl[4 * i + 1]) + (kl[4 * i + 2] + kl[4 * i + 3]);
-      }
+    const double* kl = st.Kl.data() + 4 * j * P;
+    for (int i = j; i < r; ++i) {
+      st.K(i, j) += (kl[4 * i] + kl[4 * i + 1]) + (kl[4 * i + 2] + kl[4 * i + 3]);
     }
   }
 }
@@ -442,10 +426,17 @@ int forces(const ReducedModel& m, ReducedState& st, const VecX& q) {
 
 void tangent(const ReducedModel& m, ReducedState& st, TangentKind kind) {
   start_tangent(m, st);
+  if (eight_lanes(st)) {
+    for (int e0 = 0; e0 < m.n_elements; e0 += lanes8::kChunkElements) {
+      tangent_elements(m, st, e0, std::min(lanes8::kChunkElements, m.n_elements - e0), kind);
+    }
+    finish_tangent(m, st);
+    return;
+  }
   for (int b0 = 0; b0 < m.n_blocks; b0 += kTangentBlocks) {
     const int slots = std::min(kTangentBlocks, m.n_blocks - b0);
     for (int s = 0; s < slots; ++s) block_columns(m, st, b0 + s, s, kind);
-    update_chunk(st, m.padded_modes, slots, b0 == 0);
+    lane_update(st, m.padded_modes, slots, b0 == 0);
   }
   finish_tangent(m, st);
 }
@@ -453,18 +444,23 @@ void tangent(const ReducedModel& m, ReducedState& st, TangentKind kind) {
 int forces_and_tangent(const ReducedModel& m, ReducedState& st, const VecX& q, TangentKind kind) {
   start_forces(m, st, q);
   start_tangent(m, st);
+  if (eight_lanes(st)) {
+    // Each pair's tangent right after its forces, while its rotations are in L1.
+    for (int b = 0; b < m.n_blocks; b += 2) {
+      const int bad = force_pair(m, st, b, b + 1 < m.n_blocks);
+      if (bad >= 0) return bad;
+      tangent_elements(m, st, 4 * b, std::min(lanes8::kChunkElements, m.n_elements - 4 * b), kind);
+    }
+    finish_forces(m, st);
+    finish_tangent(m, st);
+    return -1;
+  }
   for (int b0 = 0; b0 < m.n_blocks; b0 += kTangentBlocks) {
     const int slots = std::min(kTangentBlocks, m.n_blocks - b0);
-    // In eight lanes each pair's Z_e and W_e follow its forces, while its maps are in L1 (the
-    // fused pass 1-1.5% faster, measured); four lanes keep the chunk's forces first.
-    const int group = eight_lanes(st) ? 2 : slots;
-    for (int s = 0; s < slots; s += group) {
-      const int n = std::min(group, slots - s);
-      const int bad = force_blocks(m, st, b0 + s, n);
-      if (bad >= 0) return bad;
-      for (int t = s; t < s + n; ++t) block_columns(m, st, b0 + t, t, kind);
-    }
-    update_chunk(st, m.padded_modes, slots, b0 == 0);
+    const int bad = force_blocks(m, st, b0, slots);
+    if (bad >= 0) return bad;
+    for (int t = 0; t < slots; ++t) block_columns(m, st, b0 + t, t, kind);
+    lane_update(st, m.padded_modes, slots, b0 == 0);
   }
   finish_forces(m, st);
   finish_tangent(m, st);

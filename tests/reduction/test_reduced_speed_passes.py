@@ -227,3 +227,74 @@ def test_the_eight_and_four_lane_passes_agree_far_from_rest(reduced):
             assert np.linalg.norm(f8 - f4) <= 1e-12 * np.linalg.norm(f4)
             outcomes["forces"] += 1
     assert min(outcomes.values()) >= 20, outcomes
+
+
+def with_modes(basis, modes: int) -> _fem.ReducedModel:
+    """The core model of the basis with its first `modes` modes, or with random ones added.
+
+    Added modes have random element maps (the size of the basis's) and no load, cable or
+    effector part: a stiff, well-posed model, for the AVX-512 tangent's tilings of other
+    numbers of modes (one to eight vectors of eight, modes not a multiple of eight).
+    """
+    maps = np.asarray(basis.element_maps)
+    r = maps.shape[2]
+
+    def fit(a: np.ndarray, fill: np.ndarray | None = None) -> np.ndarray:
+        if modes <= r:
+            return a[..., :modes]
+        extra = np.zeros((*a.shape[:-1], modes - r)) if fill is None else fill
+        return np.concatenate([a, extra], axis=-1)
+
+    rng = np.random.default_rng(modes)
+    noise = rng.normal(scale=np.abs(maps).mean(), size=(*maps.shape[:2], max(modes - r, 0)))
+    cables = [
+        {**c, "attach_maps": fit(np.asarray(c["attach_maps"], dtype=float))} for c in basis.cables
+    ]
+    return reduced_core(
+        replace(
+            basis,
+            element_maps=fit(maps, noise),
+            gravity=fit(np.asarray(basis.gravity)),
+            cables=cables,
+            effector_map=fit(np.asarray(basis.effector_map)),
+        )
+    )
+
+
+@pytest.mark.skipif(not cpu_has_avx512f(), reason="no AVX-512F: the four-lane path only")
+@pytest.mark.parametrize("modes", [5, 13, 20, 41, 57])
+def test_the_avx512_tangent_for_any_number_of_modes(reduced, modes):
+    """The AVX-512 tangent runs along the modes in vectors of eight, tiled by how many vectors
+    there are (up to three eight columns at a time, more four columns and six vectors at a
+    time): for 5 to 57 modes (1 to 8 vectors, padded or not) its K, J and q match the four-lane
+    path's, and K is the derivative of the forces. With 5 modes the consistent tangent is
+    indefinite at the last state, so the fallback tangent (the coefficients of another
+    `TangentKind`) is the one compared."""
+    model = with_modes(reduced.basis, modes)
+    assert model.modes == modes
+    eight, four = (_fem.ReducedState(model) for _ in range(2))
+    four.avx512 = False
+    for state in (eight, four):
+        state.tangent_reuse = 0.0
+        for cmd_mm in ((3, 1, 0, 0), (6, 2, 1, 0), (9, 2, 4, 1)):
+            state.set_cable_displacement(np.array(cmd_mm, dtype=float) * 1e-3)
+    (k8, q8), (k4, q4) = eight.tangent_stiffness, four.tangent_stiffness
+    assert np.linalg.norm(np.asarray(q8)) > 0
+    assert np.linalg.norm(q8 - q4) <= 1e-12 * np.linalg.norm(q4)
+    assert np.linalg.norm(k8 - k4) <= 1e-13 * np.linalg.norm(k4)
+    j8, j4 = np.asarray(eight.jacobian), np.asarray(four.jacobian)
+    assert np.linalg.norm(j8 - j4) <= 1e-10 * np.linalg.norm(j4)
+    consistent = eight.stats["tangent_consistent"]
+    assert consistent == four.stats["tangent_consistent"] == (modes != 5)
+    if not consistent:
+        return
+    q = np.asarray(q8)
+    h = 1e-6 * np.linalg.norm(q)
+    fd = np.empty_like(k8)
+    for i in range(modes):
+        step = np.zeros(modes)
+        step[i] = h
+        fd[:, i] = (eight.internal_forces_at(q + step) - eight.internal_forces_at(q - step)) / (
+            2 * h
+        )
+    assert np.linalg.norm(k8 - fd) <= 1e-7 * np.linalg.norm(k8)
