@@ -46,33 +46,20 @@ int corotational_block(const Model& m, const Points& x, Eigen::Quaterniond* q, i
   }
   Lane w2;
   for (int it = 0; it < 2; ++it) {
-    const Mat3L R = rotation_of(qw, qx, qy, qz);
-    const Mat3L A = transpose_times(R, F);
-    const Lane a0 = A.a[2][1] - A.a[1][2], a1 = A.a[0][2] - A.a[2][0], a2 = A.a[1][0] - A.a[0][1];
-    const Lane tr = A.a[0][0] + A.a[1][1] + A.a[2][2];
-    const Lane m00 = tr - A.a[0][0], m11 = tr - A.a[1][1], m22 = tr - A.a[2][2];
-    const Lane m01 = -0.5 * (A.a[0][1] + A.a[1][0]), m02 = -0.5 * (A.a[0][2] + A.a[2][0]);
-    const Lane m12 = -0.5 * (A.a[1][2] + A.a[2][1]);
-    const Lane c00 = m11 * m22 - m12 * m12, c01 = m02 * m12 - m01 * m22;
-    const Lane c02 = m01 * m12 - m02 * m11, c11 = m00 * m22 - m02 * m02;
-    const Lane c12 = m01 * m02 - m00 * m12, c22 = m00 * m11 - m01 * m01;
-    const Lane detM = m00 * c00 + m01 * c01 + m02 * c02;
-    good = good && (m00 > 0) && (c22 > 0) && (detM > 0);
-    const Lane inv = good.select(1.0 / detM, Lane::Zero());
-    const Lane h0 = 0.5 * inv * (c00 * a0 + c01 * a1 + c02 * a2);
-    const Lane h1 = 0.5 * inv * (c01 * a0 + c11 * a1 + c12 * a2);
-    const Lane h2 = 0.5 * inv * (c02 * a0 + c12 * a1 + c22 * a2);
-    // q <- q (1, h), normalised: a Cayley step by w = 2h.
-    const Lane nw = qw - qx * h0 - qy * h1 - qz * h2;
-    const Lane nx = qx + qw * h0 + qy * h2 - qz * h1;
-    const Lane ny = qy + qw * h1 + qz * h0 - qx * h2;
-    const Lane nz = qz + qw * h2 + qx * h1 - qy * h0;
-    const Lane scale = (nw * nw + nx * nx + ny * ny + nz * nz).rsqrt();
-    qw = nw * scale;
-    qx = nx * scale;
-    qy = ny * scale;
-    qz = nz * scale;
-    w2 = 4.0 * (h0 * h0 + h1 * h1 + h2 * h2);
+    const lanes_algebra::PolarStep<Lane> step =
+        lanes_algebra::polar_step(rotation_of(qw, qx, qy, qz), F);
+    good = good && (step.m00 > 0) && (step.c22 > 0) && (step.det > 0);
+    Lane w[3], n[4];
+    const Lane inv = good.select(1.0 / step.det, Lane::Zero());
+    lanes_algebra::polar_correction(step, inv, w);
+    const Lane q4[4] = {qw, qx, qy, qz};
+    lanes_algebra::cayley_update(q4, w, n);
+    const Lane scale = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2] + n[3] * n[3]).rsqrt();
+    qw = n[0] * scale;
+    qx = n[1] * scale;
+    qy = n[2] * scale;
+    qz = n[3] * scale;
+    w2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
   }
   good = good && (w2 < 1e-10);
 

@@ -52,9 +52,12 @@ inline M gt0(V a) { return _mm512_cmp_pd_mask(a, _mm512_setzero_pd(), _CMP_GT_OQ
 inline V select(M m, V a, V b) { return _mm512_mask_blend_pd(m, b, a); }
 
 using Mat3V = lanes_algebra::Mat3T<V>;
+using lanes_algebra::cayley_update;
 using lanes_algebra::consistent_twist;
+using lanes_algebra::polar_correction;
+using lanes_algebra::polar_step;
+using lanes_algebra::PolarStep;
 using lanes_algebra::rotation_of;
-using lanes_algebra::transpose_times;
 
 // reduced_passes' polar_lanes in eight lanes: returns the lanes where the iteration gave up.
 M polar_lanes(const Mat3V& F, V& qw, V& qx, V& qy, V& qz, Mat3V& R) {
@@ -62,37 +65,23 @@ M polar_lanes(const Mat3V& F, V& qw, V& qx, V& qy, V& qz, Mat3V& R) {
   M active = 0xFF, gave_up = 0;
   const V one = splat(1.0);
   for (int it = 0; it < 8; ++it) {
-    const Mat3V A = transpose_times(R, F);
-    const V a0 = A.a[2][1] - A.a[1][2], a1 = A.a[0][2] - A.a[2][0], a2 = A.a[1][0] - A.a[0][1];
-    const V tr = A.a[0][0] + A.a[1][1] + A.a[2][2];
-    const V m00 = tr - A.a[0][0], m11 = tr - A.a[1][1], m22 = tr - A.a[2][2];
-    const V m01 = -0.5 * (A.a[0][1] + A.a[1][0]), m02 = -0.5 * (A.a[0][2] + A.a[2][0]);
-    const V m12 = -0.5 * (A.a[1][2] + A.a[2][1]);
-    const V c00 = m11 * m22 - m12 * m12, c01 = m02 * m12 - m01 * m22;
-    const V c02 = m01 * m12 - m02 * m11, c11 = m00 * m22 - m02 * m02;
-    const V c12 = m01 * m02 - m00 * m12, c22 = m00 * m11 - m01 * m01;
-    const V det = m00 * c00 + m01 * c01 + m02 * c02;
-    const M good = gt0(m00) & gt0(c22) & gt0(det);
+    const PolarStep<V> step = polar_step(R, F);
+    const M good = gt0(step.m00) & gt0(step.c22) & gt0(step.det);
     gave_up = gave_up | (active & ~good);
     active = active & good;
     if (!active) return gave_up;
-    const V inv = _mm512_maskz_div_pd(active, one, det);
-    const V w0 = inv * (c00 * a0 + c01 * a1 + c02 * a2);
-    const V w1 = inv * (c01 * a0 + c11 * a1 + c12 * a2);
-    const V w2 = inv * (c02 * a0 + c12 * a1 + c22 * a2);
-    const V h0 = 0.5 * w0, h1 = 0.5 * w1, h2 = 0.5 * w2;
-    const V nw = qw - qx * h0 - qy * h1 - qz * h2;
-    const V nx = qx + qw * h0 + qy * h2 - qz * h1;
-    const V ny = qy + qw * h1 + qz * h0 - qx * h2;
-    const V nz = qz + qw * h2 + qx * h1 - qy * h0;
-    const V s = one / _mm512_sqrt_pd(nw * nw + nx * nx + ny * ny + nz * nz);
-    qw = select(active, nw * s, qw);
-    qx = select(active, nx * s, qx);
-    qy = select(active, ny * s, qy);
-    qz = select(active, nz * s, qz);
+    V w[3], n[4];
+    polar_correction(step, _mm512_maskz_div_pd(active, one, step.det), w);
+    const V q[4] = {qw, qx, qy, qz};
+    cayley_update(q, w, n);
+    const V s = one / _mm512_sqrt_pd(n[0] * n[0] + n[1] * n[1] + n[2] * n[2] + n[3] * n[3]);
+    qw = select(active, n[0] * s, qw);
+    qx = select(active, n[1] * s, qx);
+    qy = select(active, n[2] * s, qy);
+    qz = select(active, n[3] * s, qz);
     R = rotation_of(qw, qx, qy, qz);
-    const V step = w0 * w0 + w1 * w1 + w2 * w2;
-    active = active & ~_mm512_cmp_pd_mask(step, splat(1e-10), _CMP_LT_OQ);
+    const V size = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
+    active = active & ~_mm512_cmp_pd_mask(size, splat(1e-10), _CMP_LT_OQ);
     if (!active) return gave_up;
   }
   return gave_up | active;
