@@ -1,7 +1,9 @@
 // The element passes of the reduced-order model (reduced.cpp's Newton method calls them): the
-// reduced forces with the sampled elements' polar rotations four at a time, and the reduced
-// tangent as rank-4 updates accumulated in registers. Both work on fixed blocks of 4 modes
-// (padded_modes) and never go through Eigen's OpenMP-parallel GEMM.
+// reduced forces with the sampled elements' polar rotations four (AVX-512: eight) at a time, and
+// the reduced tangent as rank-4 updates accumulated in registers, across four elements' lanes
+// (AVX-512: along the modes, reduced_lanes8.hpp). They work on fixed blocks of 4 modes
+// (padded_modes; the AVX-512 tangent 8, padded_modes8) and never go through Eigen's
+// OpenMP-parallel GEMM.
 #pragma once
 
 #include "fem/reduced.hpp"
