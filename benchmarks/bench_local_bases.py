@@ -8,6 +8,9 @@ cache folder and are run once each:
     held-out MESH    the full model (rtol 1e-8, fresh J) at bench_reduction's held-out commands
     build    MESH    one model per variant from the cached snapshots (no full solve):
                      single:M (one basis, M modes or auto) or regions:K:M (K local bases)
+    table    MESH    add each region's J error at the samples (the ``error`` choice's table,
+                     `local_build.error_table`) to built sets of local bases that lack it
+                     (built before it existed); --extra-snapshots adds more states to it
     evaluate MESH    every built variant on the cached held-out set (effector median / max,
                      J median / p90 / max, the worst commands) and its model step timed
                      interleaved with the others in one process (rounds of --steps each)
@@ -44,8 +47,15 @@ from softservo.reduction import ReducedRobot, ReduceOptions, load_reduced
 from softservo.reduction.blas_threads import single_blas_thread
 from softservo.reduction.build import DEFAULT_ECSW_TOL, build_from_snapshots
 from softservo.reduction.fingerprint import scene_fingerprint
-from softservo.reduction.local_build import LocalOptions, build_local
+from softservo.reduction.local_build import (
+    DEFAULT_ERROR_HYSTERESIS,
+    LocalOptions,
+    build_local,
+    error_table,
+)
+from softservo.reduction.local_file import load_local
 from softservo.reduction.local_robot import LocalReducedRobot
+from softservo.reduction.sampling import Snapshots
 from softservo.reduction.snapshot_file import load_snapshots, sampled_snapshots
 
 #: Sampling per mesh, as docs/reduction.md sampled them: 34k 40 with corners + 16 on faces, 70k
@@ -149,18 +159,21 @@ def cmd_held_out(key: str, args: argparse.Namespace) -> None:
 
 
 def parse_variant(text: str) -> dict[str, Any]:
-    """single:M or regions:K:M[:S], then optionally +E, @TOL and ~CHOICE[/H].
+    """single:M or regions:K:M[:S], then optionally +E, @TOL and ~CHOICE[/H[/N]].
 
     M a number of modes or auto, S samples per region, E the samples nearest each region's
     centre its ECSW set is fitted on (a superset of its POD samples; ``softservo reduce
     --region-ecsw-samples E``), TOL the ECSW tolerance (default softservo reduce's), CHOICE
     the online region choice (``--region-choice``: centre, samples), H its hysteresis
-    (``--hysteresis``; default the file's). The choice does not
+    (``--hysteresis``; default the file's, or for ``error`` on a file of another choice
+    DEFAULT_ERROR_HYSTERESIS), N the samples the ``error`` choice weighs
+    (``--region-neighbours``; default the file's). The choice does not
     change the build: variants that differ only in it share one model file, and evaluate
     runs each with its own choice.
     """
     text, _, choice = text.partition("~")
     choice, _, hysteresis = choice.partition("/")
+    hysteresis, _, neighbours = hysteresis.partition("/")
     name = text
     text, _, tol = text.partition("@")
     text, _, ecsw_n = text.partition("+")
@@ -170,6 +183,7 @@ def parse_variant(text: str) -> dict[str, Any]:
     v["name"] = name
     v["choice"] = choice or None
     v["hysteresis"] = float(hysteresis) if hysteresis else None
+    v["neighbours"] = int(neighbours) if neighbours else None
     return v
 
 
@@ -233,6 +247,48 @@ def cmd_build(key: str, args: argparse.Namespace) -> None:
         out.parent.mkdir(parents=True, exist_ok=True)
         model.save(out)
         print(f"{text}: built in {wall:.0f} s wall / {cpu:.0f} s CPU -> {out}", flush=True)
+
+
+def cmd_table(key: str, args: argparse.Namespace) -> None:
+    """Add the error table to every variant's file (training snapshots, and any extra)."""
+    scene = scene_of(key)
+    opts = options_of(key, args)
+    stamp = scene_fingerprint(scene, scene.load_mesh())
+    snap, _ = load_snapshots(
+        snapshot_file(key, opts, Path(args.cache)), stamp, sampling_of(opts), key
+    )
+    for extra in args.extra_snapshots.split(",") if args.extra_snapshots else []:
+        n, f = (int(x.rstrip("sf")) for x in extra.split(":"))
+        more, _ = load_snapshots(
+            snapshot_file(key, replace(opts, samples=n, faces=f), Path(args.cache)),
+            stamp,
+            sampling_of(replace(opts, samples=n, faces=f)),
+            key,
+        )
+        snap = Snapshots(
+            *(
+                np.concatenate([getattr(snap, a), getattr(more, a)])
+                for a in ("commands", "displacements", "responses", "effectors", "tensions")
+            ),
+            failed=snap.failed + more.failed,
+        )
+    robot = softservo.Robot(scene)
+    for text in args.variants.split(","):
+        file = model_file(key, parse_variant(text), Path(args.cache))
+        local = load_local(file)
+        w0, c0 = time.perf_counter(), time.process_time()
+        with single_blas_thread():
+            table = error_table(scene, robot, snap, local.parts)
+        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+        info = dict(local.info, error_table_seconds=wall, error_table_cpu_s=cpu)
+        info.update(error_table_median=float(np.nanmedian(table)), error_states=len(table[0]))
+        out = replace(local, error_commands=snap.commands, error_table=table, info=info)
+        out.save(file)
+        print(
+            f"{text}: table of {table.shape[0]} regions x {table.shape[1]} states in "
+            f"{wall:.0f} s wall / {cpu:.0f} s CPU (median {100 * np.nanmedian(table):.2f}%)",
+            flush=True,
+        )
 
 
 def held_errors(robot: Any, cmds: np.ndarray, ref: list[tuple]) -> dict[str, Any]:
@@ -309,30 +365,31 @@ def cmd_evaluate(key: str, args: argparse.Namespace) -> None:
     names = args.variants.split(",")
     robots = {}
     results: dict[str, Any] = {}
-    loaded: dict[Path, tuple[Any, str | None]] = {}
+    loaded: dict[Path, tuple[Any, Any]] = {}
     for text in names:
         v = parse_variant(text)
         file = model_file(key, v, Path(args.cache))
         if file in loaded and isinstance(loaded[file][0], LocalReducedRobot):
             # Another choice on the same regions: their cores shared, states of its own, and
-            # the file's own choice unless the variant names one.
-            first, own, own_h = loaded[file]
-            local = replace(first.local, choice=v["choice"] or own, hysteresis=own_h)
-            robot = LocalReducedRobot(scene, local, robots=first.robots)
+            # the file's own settings unless the variant names others.
+            first, own = loaded[file]
+            robot = LocalReducedRobot(scene, own, robots=first.robots)
         else:
             robot = load_reduced(scene, file)
-            own_local = getattr(robot, "local", None)
-            loaded[file] = (
-                robot,
-                getattr(own_local, "choice", None),
-                getattr(own_local, "hysteresis", None),
-            )
+            loaded[file] = (robot, getattr(robot, "local", None))
+        own = loaded[file][1]
+        if not isinstance(robot, LocalReducedRobot):
             if v["choice"] is not None:
-                if not isinstance(robot, LocalReducedRobot):
-                    raise SystemExit(f"{text}: a region choice needs local bases")
-                robot.local = replace(robot.local, choice=v["choice"])
-        if v["hysteresis"] is not None:
-            robot.local = replace(robot.local, hysteresis=v["hysteresis"])
+                raise SystemExit(f"{text}: a region choice needs local bases")
+        else:
+            local = replace(own, choice=v["choice"] or own.choice)
+            if v["choice"] == "error" and v["hysteresis"] is None and own.choice != "error":
+                v["hysteresis"] = DEFAULT_ERROR_HYSTERESIS
+            if v["hysteresis"] is not None:
+                local = replace(local, hysteresis=v["hysteresis"])
+            if v["neighbours"] is not None:
+                local = replace(local, neighbours=v["neighbours"])
+            robot.local = local
         results_choice = getattr(getattr(robot, "local", None), "choice", None)
         robot.state.rtol = RTOL
         robots[text] = robot
@@ -408,7 +465,7 @@ def cmd_evaluate(key: str, args: argparse.Namespace) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Run one step (see the module docstring)."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("step", choices=("sample", "held-out", "build", "evaluate"))
+    p.add_argument("step", choices=("sample", "held-out", "build", "table", "evaluate"))
     p.add_argument("mesh", choices=tuple(SAMPLING))
     p.add_argument("--cache", default=str(DEFAULT_CACHE))
     p.add_argument("--samples", type=int, default=None, help="default per mesh (SAMPLING)")
@@ -427,6 +484,12 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="build: skip the training-state compliance check of a fixed rank (info only)",
     )
+    p.add_argument(
+        "--extra-snapshots",
+        default="",
+        metavar="N:F,...",
+        help="table: more snapshot files (N samples, F on faces) whose states join the table",
+    )
     p.add_argument("--steps", type=int, default=200, help="timed steps per round")
     p.add_argument("--warmup", type=int, default=10)
     p.add_argument("--rounds", type=int, default=3, help="interleaved timing rounds")
@@ -436,6 +499,7 @@ def main(argv: list[str] | None = None) -> int:
         "sample": cmd_sample,
         "held-out": cmd_held_out,
         "build": cmd_build,
+        "table": cmd_table,
         "evaluate": cmd_evaluate,
     }[args.step]
     step(args.mesh, args)

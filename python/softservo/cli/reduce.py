@@ -31,8 +31,14 @@ from softservo.reduction.build import (
     ReduceOptions,
     reduce_scene,
 )
-from softservo.reduction.local_build import DEFAULT_HYSTERESIS, LocalOptions, reduce_scene_local
+from softservo.reduction.local_build import (
+    DEFAULT_ERROR_HYSTERESIS,
+    DEFAULT_HYSTERESIS,
+    LocalOptions,
+    reduce_scene_local,
+)
 from softservo.reduction.local_file import LocalBasis
+from softservo.reduction.region_errors import DEFAULT_NEIGHBOURS
 from softservo.reduction.regions import CHOICES
 
 
@@ -126,14 +132,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=CHOICES,
         default="centre",
         help="with --regions: solve a command in the region of the nearest centre (default), "
-        "or in the region whose training samples are nearest it on average (samples)",
+        "in the region whose training samples are nearest it on average (samples), or in the "
+        "region whose reduced J error at the samples around it is smallest (error: every "
+        "region is solved at every sample offline)",
+    )
+    parser.add_argument(
+        "--region-neighbours",
+        type=positive_int,
+        default=DEFAULT_NEIGHBOURS,
+        metavar="N",
+        help="with --region-choice error: predict a region's error from the N samples nearest "
+        f"the command (default {DEFAULT_NEIGHBOURS})",
     )
     parser.add_argument(
         "--hysteresis",
         type=non_negative_float,
-        default=DEFAULT_HYSTERESIS,
-        help="with --regions: keep the current region while its centre is at most this much "
-        f"(fraction of the cables' ranges) farther than the nearest (default {DEFAULT_HYSTERESIS})",
+        default=None,
+        help="with --regions: keep the current region while its score is at most this much "
+        "above the best: its distance (fraction of the cables' ranges; default "
+        f"{DEFAULT_HYSTERESIS}), or with --region-choice error its predicted relative J error "
+        f"(default {DEFAULT_ERROR_HYSTERESIS})",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the sampled commands")
     parser.add_argument(
@@ -194,6 +212,7 @@ def main(args: argparse.Namespace) -> int:
             args.hysteresis,
             ecsw_samples=args.region_ecsw_samples,
             choice=args.region_choice,
+            neighbours=args.region_neighbours,
         )
     console = Console(stderr=True)
     with Progress(
@@ -283,7 +302,14 @@ def print_local(local: LocalBasis, out: Path, scene: str, as_json: bool) -> int:
             "-" if j_max is None else f"{100 * j_max:.2f}%",
         )
     Console().print(table)
-    Console().print(f"region choice: {local.choice}", markup=False)
+    choice = local.choice
+    if choice == "error":
+        choice += f" (from the {local.neighbours} nearest samples)"
+    Console().print(
+        f"region choice: {choice}, hysteresis {local.hysteresis:g}; regions' J error at the "
+        f"samples: median {100 * info['error_table_median']:.2f}%",
+        markup=False,
+    )
     Console().print(
         f"{info['samples']} samples ({info['samples_failed']} failed), sampling "
         f"{sampling_text(info)} s, bases {info['build_seconds']:.1f} s",

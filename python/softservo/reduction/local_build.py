@@ -28,13 +28,21 @@ from softservo.reduction.build import (
 )
 from softservo.reduction.compliance import ComplianceCheck
 from softservo.reduction.local_file import LocalBasis
+from softservo.reduction.region_errors import (
+    DEFAULT_NEIGHBOURS,
+    region_error_table,
+    sample_jacobians,
+)
 from softservo.reduction.regions import CHOICES, region_centres, region_members
+from softservo.reduction.robot import ReducedRobot
 from softservo.reduction.sampling import Snapshots
 from softservo.robot import Robot
 from softservo.scene import Scene
 
-#: Default hysteresis of the online region choice (scaled units: 5% of the cables' ranges).
+#: Default hysteresis of the distance choices (scaled units: 5% of the cables' ranges).
 DEFAULT_HYSTERESIS = 0.05
+#: Default hysteresis of the ``error`` choice (relative J error: 0.2 points).
+DEFAULT_ERROR_HYSTERESIS = 0.002
 #: Default training samples per region, as a multiple of samples / regions (overlap).
 DEFAULT_OVERLAP = 2.0
 
@@ -47,7 +55,9 @@ class LocalOptions:
     #: Training samples per region (the nearest to its centre, and its own cell's); 0: the
     #: overlap DEFAULT_OVERLAP times samples / regions.
     per_region: int = 0
-    hysteresis: float = DEFAULT_HYSTERESIS
+    #: In the choice's units (`regions.choose_region`); None: DEFAULT_ERROR_HYSTERESIS for
+    #: the ``error`` choice, DEFAULT_HYSTERESIS for the others.
+    hysteresis: float | None = None
     #: Leading modes every region shares: the global POD of all samples (then each region's
     #: own POD of what they leave of its samples).
     shared_modes: int = 0
@@ -55,8 +65,11 @@ class LocalOptions:
     #: samples); 0: its POD samples only.
     ecsw_samples: int = 0
     #: The online choice of a region (`regions.CHOICES`): the nearest centre, or the region
-    #: whose POD samples are nearest the command on average.
+    #: whose POD samples are nearest the command on average, or the region predicted most
+    #: accurate from its J error at the nearest samples (`region_errors`).
     choice: str = "centre"
+    #: Samples the ``error`` choice weighs (`region_errors.ErrorIndicator`).
+    neighbours: int = DEFAULT_NEIGHBOURS
 
     def __post_init__(self) -> None:
         if self.ecsw_samples < 0:
@@ -71,8 +84,17 @@ class LocalOptions:
             raise ValueError(f"--region-samples must be >= 0, got {self.per_region}")
         if self.shared_modes < 0:
             raise ValueError(f"--shared-modes must be >= 0, got {self.shared_modes}")
-        if not self.hysteresis >= 0:
+        if self.hysteresis is not None and not self.hysteresis >= 0:
             raise ValueError(f"--hysteresis must be >= 0, got {self.hysteresis}")
+        if self.neighbours < 1:
+            raise ValueError(f"--region-neighbours must be >= 1, got {self.neighbours}")
+
+    @property
+    def hysteresis_value(self) -> float:
+        """The hysteresis, or the default of the choice."""
+        if self.hysteresis is not None:
+            return float(self.hysteresis)
+        return DEFAULT_ERROR_HYSTERESIS if self.choice == "error" else DEFAULT_HYSTERESIS
 
     def samples_per_region(self, samples: int) -> int:
         """Training samples per region for `samples` in all."""
@@ -173,6 +195,8 @@ def build_local(
             ecsw_samples=len(fit),
         )
         parts.append(part)
+    t1 = time.perf_counter()
+    errors = error_table(scene, robot, snap, parts, progress)
     info = {
         "samples": len(snap.commands),
         "samples_failed": int(snap.failed),
@@ -182,6 +206,8 @@ def build_local(
         "modes": [p.modes for p in parts],
         "ecsw_elements": [len(p.elements) for p in parts],
         "sample_seconds": float(sample_seconds),
+        "error_table_seconds": float(time.perf_counter() - t1),
+        "error_table_median": float(np.nanmedian(errors)),
         "build_seconds": float(time.perf_counter() - t0),
         "reduce_seconds": float(sample_seconds + time.perf_counter() - t0),
     }
@@ -189,10 +215,38 @@ def build_local(
         parts,
         centres,
         scale,
-        local.hysteresis,
+        local.hysteresis_value,
         info,
         choice=local.choice,
         members=[snap.commands[rows] for rows in members],
+        error_commands=snap.commands,
+        error_table=errors,
+        neighbours=local.neighbours,
+    )
+
+
+def error_table(
+    scene: Scene,
+    robot: Robot,
+    snap: Snapshots,
+    parts: list[ReducedBasis],
+    progress: Progress | None = None,
+) -> np.ndarray:
+    """Every region's reduced J error at every sample, shape (regions, samples).
+
+    The full J from the snapshots (`region_errors.sample_jacobians`: one re-solve per sample),
+    each region's from its own reduced model (`ReducedRobot`, the scene's settings: what the
+    online model solves).
+    """
+    jac = sample_jacobians(
+        robot, snap, (lambda i, n: progress("full J at the samples", i, n)) if progress else None
+    )
+    robots = [ReducedRobot(scene, part) for part in parts]
+    return region_error_table(
+        robots,
+        snap.commands,
+        jac,
+        (lambda i, n: progress("region errors", i, n)) if progress else None,
     )
 
 

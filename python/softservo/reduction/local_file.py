@@ -1,9 +1,11 @@
 """A set of local reduced bases in one ``.npz`` file: one `ReducedBasis` per command region.
 
-The file holds the region centres and scale (`regions`), the online choice (``centre`` or
-``samples``) and its hysteresis, each region's POD training commands (``member_commands``,
-``member_counts``: what the ``samples`` choice measures; a file without them uses each basis'
-``train_commands``), and every region's basis with its own sampled elements (the arrays of
+The file holds the region centres and scale (`regions`), the online choice (``centre``,
+``samples`` or ``error``) and its hysteresis, each region's POD training commands
+(``member_commands``, ``member_counts``: what the ``samples`` choice measures; a file without
+them uses each basis' ``train_commands``), each region's reduced J error at the sampled
+commands (``error_commands``, ``error_table``: what the ``error`` choice predicts from,
+`region_errors`; optional), and every region's basis with its own sampled elements (the arrays of
 `ReducedBasis.arrays`, each name prefixed ``r<k>_``). Every region carries the fingerprint of
 the model it was built for, so a stale set is refused as a single basis is
 (`check_local_fingerprint`).
@@ -27,7 +29,8 @@ from softservo.reduction.basis_file import (
     npz_path,
     read_arrays,
 )
-from softservo.reduction.regions import CHOICES, SampleDistance, choose_region
+from softservo.reduction.region_errors import DEFAULT_NEIGHBOURS, ErrorIndicator
+from softservo.reduction.regions import CHOICES, SampleDistance, Score, choose_region
 from softservo.toml_check import SceneError
 
 
@@ -44,6 +47,12 @@ class LocalBasis:
     choice: str = "centre"
     #: Each region's POD training commands (m); None: each basis' ``train_commands``.
     members: list[np.ndarray] | None = None
+    #: The sampled commands (m), shape (S, n_a), at which `error_table` was measured.
+    error_commands: np.ndarray | None = None
+    #: Each region's relative J error there, shape (regions, S) (`region_errors`).
+    error_table: np.ndarray | None = None
+    #: Sampled states the ``error`` choice weighs (`region_errors.ErrorIndicator`).
+    neighbours: int = DEFAULT_NEIGHBOURS
 
     def __post_init__(self) -> None:
         if len(self.parts) != len(self.centres) or not self.parts:
@@ -57,6 +66,20 @@ class LocalBasis:
         if len(self.members) != len(self.parts):
             raise ValueError(f"{len(self.members)} member sets for {len(self.parts)} regions")
         self._samples = SampleDistance(self.members, self.scale)
+        self._errors: ErrorIndicator | None = None
+        if self.error_table is not None and self.error_commands is not None:
+            if self.error_table.shape[0] != len(self.parts):
+                raise ValueError(
+                    f"error table of {self.error_table.shape[0]} regions for {len(self.parts)}"
+                )
+            self._errors = ErrorIndicator(
+                self.error_commands, self.error_table, self.scale, self.neighbours
+            )
+        elif self.choice == "error":
+            raise ValueError(
+                "--region-choice error needs the regions' error table (a set built by this "
+                "version of softservo reduce --regions)"
+            )
 
     @property
     def regions(self) -> int:
@@ -65,8 +88,8 @@ class LocalBasis:
 
     def region_of(self, command: np.ndarray, current: int | None = None) -> int:
         """The region that solves `command` (`regions.choose_region`, by `choice`)."""
-        samples = self._samples if self.choice == "samples" else None
-        return choose_region(command, self.centres, self.scale, current, self.hysteresis, samples)
+        score: Score | None = {"samples": self._samples, "error": self._errors}.get(self.choice)
+        return choose_region(command, self.centres, self.scale, current, self.hysteresis, score)
 
     def save(self, path: str | Path) -> Path:
         """Write the file (``.npz`` appended if missing)."""
@@ -79,6 +102,7 @@ class LocalBasis:
                         "regions": self.regions,
                         "hysteresis": self.hysteresis,
                         "choice": self.choice,
+                        "neighbours": self.neighbours,
                         **self.info,
                     }
                 )
@@ -88,6 +112,8 @@ class LocalBasis:
             "member_commands": np.vstack(self.members),
             "member_counts": np.array([len(m) for m in self.members]),
         }
+        if self.error_table is not None and self.error_commands is not None:
+            arrays.update(error_commands=self.error_commands, error_table=self.error_table)
         for k, part in enumerate(self.parts):
             arrays.update({f"r{k}_{name}": a for name, a in part.arrays().items()})
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -117,6 +143,7 @@ def local_from_arrays(arrays: dict[str, np.ndarray], path: Path) -> LocalBasis:
         n = int(meta.pop("regions"))
         hysteresis = float(meta.pop("hysteresis"))
         choice = str(meta.pop("choice", "centre"))
+        neighbours = int(meta.pop("neighbours", DEFAULT_NEIGHBOURS))
         parts = []
         for k in range(n):
             prefix = f"r{k}_"
@@ -136,6 +163,9 @@ def local_from_arrays(arrays: dict[str, np.ndarray], path: Path) -> LocalBasis:
             info=meta,
             choice=choice,
             members=members,
+            error_commands=arrays.get("error_commands"),
+            error_table=arrays.get("error_table"),
+            neighbours=neighbours,
         )
     except (KeyError, TypeError, ValueError) as err:
         raise SceneError(f"{path}: incomplete set of local reduced bases ({err})") from None

@@ -4,22 +4,29 @@ A set of local bases (`local_file`) splits the box [0, max_displacement] of the 
 regions around centres (k-means of the training commands, in commands scaled by each cable's
 limit). Each region's basis is trained on the samples of its own cell and on the nearest
 others (so neighbouring regions overlap), and the online model solves a command in the region
-of the nearest centre (choice ``centre``) or in the region whose training samples are nearest
-the command on average (choice ``samples``), keeping its current region while that is at most
-`hysteresis` (scaled units) farther than the nearest: a path that wanders along a boundary does
-not switch back and forth at every step. docs/reduction.md, "Local bases", says why and what it
+of the nearest centre (choice ``centre``), in the region whose training samples are nearest
+the command on average (choice ``samples``), or in the region whose own J error at the
+sampled states around the command is smallest (choice ``error``, `region_errors`), keeping
+its current region while its score is at most `hysteresis` above the best (scaled units for
+the distances, relative J error for ``error``): a path that wanders along a boundary does not
+switch back and forth at every step. docs/reduction.md, "Local bases", says why and what it
 measured.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 #: Lloyd iterations of the k-means of the training commands (they settle in far fewer).
 KMEANS_ITERATIONS = 50
-#: How the online model picks a region: the nearest centre, or the region whose training
-#: (POD) samples are nearest the command on average (`region_distances`).
-CHOICES = ("centre", "samples")
+#: How the online model picks a region: the nearest centre, the region whose training (POD)
+#: samples are nearest the command on average (`SampleDistance`), or the region predicted
+#: most accurate there from its J error at the sampled states (`region_errors.ErrorIndicator`).
+CHOICES = ("centre", "samples", "error")
+#: A per-region score of a command (lower is better): `SampleDistance`, `ErrorIndicator`.
+Score = Callable[[np.ndarray], np.ndarray]
 
 
 def scaled(commands: np.ndarray, scale: np.ndarray) -> np.ndarray:
@@ -123,9 +130,9 @@ def region_distances(
     command: np.ndarray,
     centres: np.ndarray,
     scale: np.ndarray,
-    samples: SampleDistance | None = None,
+    samples: Score | None = None,
 ) -> np.ndarray:
-    """Distance of `command` to each region: to its centre, or (`samples`) to its samples."""
+    """Score of `command` in each region: the distance to its centre, or `samples`' score."""
     if samples is not None:
         return samples(command)
     return np.linalg.norm(scaled(centres, scale) - scaled(command, scale), axis=1)
@@ -137,13 +144,15 @@ def choose_region(
     scale: np.ndarray,
     current: int | None = None,
     hysteresis: float = 0.0,
-    samples: SampleDistance | None = None,
+    samples: Score | None = None,
 ) -> int:
-    """The region that solves `command`: the nearest one, or `current` while it is close.
+    """The region that solves `command`: the best scored one, or `current` while it is close.
 
-    Near is the distance to the region's centre, or with `samples` the mean distance to its
-    training samples (`SampleDistance`). `current` is kept while it is at most `hysteresis`
-    (scaled units: a fraction of the cables' ranges) farther from the command than the nearest.
+    The score is the distance to the region's centre, or with `samples` that score (the mean
+    distance to its training samples, `SampleDistance`, or its predicted J error,
+    `region_errors.ErrorIndicator`). `current` is kept while its score is at most
+    `hysteresis` above the best (in the score's units: for distances a fraction of the
+    cables' ranges).
     """
     dist = region_distances(command, centres, scale, samples)
     best = int(np.argmin(dist))

@@ -1,0 +1,162 @@
+"""The ``error`` choice of a region: each region's own J error at the sampled states.
+
+A distance to a region's centre or samples does not say how well its reduced model holds a
+command between samples (docs/reduction.md, "Local bases on the fine meshes": on SOFA's 34k
+Diamond the mean distance to the samples put a fresh command in a region 5.8% off, while one
+of the five or six nearest regions held it to 0.5-1.3%). So offline every region's reduced
+model (its basis, ECSW set and reduced solve: what the user gets) is solved at the sampled
+commands and its J error against the full model's there is tabulated (`region_error_table`;
+the full J from the snapshots' static responses, `sample_jacobians`); online the error of
+each region at a command is predicted from the table at the command's nearest sampled states
+(`ErrorIndicator`) and the region predicted best solves it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from softservo._fem import FemError
+from softservo.reduction.sampling import Snapshots
+from softservo.robot import Robot
+
+#: Sampled states the online prediction of a region's error looks at (the command's nearest).
+DEFAULT_NEIGHBOURS = 8
+#: Predicted J error of a region where its reduced model failed (solved nowhere better).
+FAILED_ERROR = 1.0
+
+
+def sample_jacobians(
+    robot: Robot, snap: Snapshots, progress: Callable[[int, int], None] | None = None
+) -> np.ndarray:
+    """The full model's J at every snapshot state, shape (S, n_effector_dofs, n_actuators).
+
+    Each state is restored from its node displacements and re-solved at its command (one
+    Newton iteration as a rule, `compliance.check_compliance`) for its cable projection; J
+    comes from the snapshot's static responses. NaN where the full model failed there.
+    """
+    model, ws = robot.model, robot.workspace
+    dof = np.asarray(model.dof_index)
+    free = dof >= 0
+    rest = np.asarray(model.rest_positions)
+    out = np.full((len(snap.commands), robot.n_effector_dofs, robot.n_actuators), np.nan)
+    for s, (cmd, u, y) in enumerate(
+        zip(snap.commands, snap.displacements, snap.responses, strict=True)
+    ):
+        x = rest.copy()
+        x[free] += u[dof[free]]
+        try:
+            ws.positions = x
+            robot.set_cable_displacement(cmd)
+        except FemError:
+            robot.reset()
+            continue
+        hat = np.asarray(ws.cable_projection)
+        het = np.asarray(ws.effector_projection)
+        out[s] = (het.T @ y.T) @ np.linalg.inv(hat.T @ y.T)
+        if progress is not None:
+            progress(s + 1, len(snap.commands))
+    return out
+
+
+def relative_j_errors(robot: object, commands: np.ndarray, jacobians: np.ndarray) -> np.ndarray:
+    """One robot's relative J error ‖J − J_ref‖/‖J_ref‖ at each command, in the given order.
+
+    `robot` has `set_cable_displacement` and `jacobian` (a `ReducedRobot`); NaN where the
+    reference is NaN, `FAILED_ERROR` where the robot's solve failed (it restarts from rest).
+    """
+    out = np.full(len(commands), np.nan)
+    robot.reset()  # type: ignore[attr-defined]
+    for i, (cmd, ref) in enumerate(zip(commands, jacobians, strict=True)):
+        if not np.all(np.isfinite(ref)):
+            continue
+        try:
+            robot.set_cable_displacement(cmd)  # type: ignore[attr-defined]
+        except (FemError, RuntimeError):
+            robot.reset()  # type: ignore[attr-defined]
+            out[i] = FAILED_ERROR
+            continue
+        j = robot.jacobian()  # type: ignore[attr-defined]
+        out[i] = float(np.linalg.norm(j - ref) / np.linalg.norm(ref))
+    return out
+
+
+def region_error_table(
+    robots: Sequence[object],
+    commands: np.ndarray,
+    jacobians: np.ndarray,
+    progress: Callable[[int, int], None] | None = None,
+) -> np.ndarray:
+    """Each region's reduced J error at each command, shape (regions, commands).
+
+    The commands are visited along a nearest-neighbour path (each solve starts near its
+    solution, as in the sampling); the table is in the given order.
+    """
+    order = neighbour_order(commands)
+    table = np.empty((len(robots), len(commands)))
+    for k, robot in enumerate(robots):
+        table[k, order] = relative_j_errors(robot, commands[order], jacobians[order])
+        if progress is not None:
+            progress(k + 1, len(robots))
+    return table
+
+
+def neighbour_order(commands: np.ndarray) -> np.ndarray:
+    """Indices of the commands from the first, each followed by the nearest not yet visited."""
+    left = list(range(1, len(commands)))
+    order = [0]
+    while left:
+        d = np.linalg.norm(commands[left] - commands[order[-1]], axis=1)
+        order.append(left.pop(int(np.argmin(d))))
+    return np.array(order)
+
+
+class ErrorIndicator:
+    """A region's J error at a command, predicted from its error at the nearest sampled states.
+
+    The prediction is the inverse-distance weighted mean (scaled commands) of the region's
+    tabulated error at the `neighbours` sampled commands nearest the command: a region whose
+    model holds the states around the command is predicted good there, whatever its distance.
+
+    Parameters
+    ----------
+    commands : numpy.ndarray
+        The tabulated commands (m), shape (S, n_a).
+    table : numpy.ndarray
+        Each region's relative J error there, shape (regions, S); NaN (the full model failed)
+        is left out.
+    scale : numpy.ndarray
+        Each cable's limit (m).
+    neighbours : int
+        How many of the nearest tabulated commands the prediction weighs.
+    """
+
+    def __init__(
+        self,
+        commands: np.ndarray,
+        table: np.ndarray,
+        scale: np.ndarray,
+        neighbours: int = DEFAULT_NEIGHBOURS,
+    ) -> None:
+        table = np.asarray(table, dtype=np.float64)
+        ok = np.all(np.isfinite(table), axis=0)
+        if table.ndim != 2 or table.shape[1] != len(commands):
+            raise ValueError(f"error table {table.shape} does not match {len(commands)} commands")
+        if not np.any(ok):
+            raise ValueError("the error table has no finite column")
+        if neighbours < 1:
+            raise ValueError(f"--region-neighbours must be >= 1, got {neighbours}")
+        self.scale = np.asarray(scale, dtype=np.float64)
+        self.points = np.asarray(commands, dtype=np.float64)[ok] / self.scale
+        self.table = np.ascontiguousarray(table[:, ok])
+        self.neighbours = min(int(neighbours), len(self.points))
+
+    def __call__(self, command: np.ndarray) -> np.ndarray:
+        """Predicted relative J error of each region at `command`, shape (regions,)."""
+        t = self.points - np.asarray(command, dtype=np.float64) / self.scale
+        dist = np.sqrt(np.einsum("ij,ij->i", t, t))
+        near = np.argpartition(dist, self.neighbours - 1)[: self.neighbours]
+        # A command on a tabulated state takes that state's errors (weight 1/1e-9 dominates).
+        w = 1.0 / np.maximum(dist[near], 1e-9)
+        return self.table[:, near] @ (w / w.sum())

@@ -1,0 +1,153 @@
+"""The ``error`` region choice: each region's J error at the samples, predicted at a command."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import softservo
+from softservo.cli import main as cli_main
+from softservo.reduction import ReduceOptions
+from softservo.reduction.local_build import (
+    DEFAULT_ERROR_HYSTERESIS,
+    DEFAULT_HYSTERESIS,
+    LocalOptions,
+    build_local,
+)
+from softservo.reduction.local_file import load_local
+from softservo.reduction.local_robot import LocalReducedRobot
+from softservo.reduction.region_errors import ErrorIndicator, neighbour_order
+from softservo.reduction.regions import choose_region, region_distances
+from softservo.reduction.robot import ReducedRobot
+from softservo.reduction.sampling import sample_workspace, workspace_commands
+
+SAMPLES, REGIONS, MODES = 24, 3, 12
+
+
+def test_the_prediction_weighs_the_nearest_states_by_inverse_distance():
+    scale = np.array([0.01])
+    commands = np.array([[0.0], [2e-3], [4e-3], [6e-3], [8e-3]])
+    table = np.array([[0.01, 0.01, 0.02, 0.04, 0.08], [0.05, 0.03, 0.02, 0.01, 0.01]])
+    ind = ErrorIndicator(commands, table, scale, neighbours=2)
+    # Between the states 4 and 6 mm at 4.5 mm: weights 1/0.05 and 1/0.15 (3:1).
+    assert np.allclose(ind(np.array([4.5e-3])), [0.75 * 0.02 + 0.25 * 0.04, 0.0175])
+    assert np.allclose(ind(np.array([2e-3])), table[:, 1])  # on a state: that state's errors
+    # A state the full model failed at (NaN) is left out of every region's prediction.
+    gap = table.copy()
+    gap[0, 2] = np.nan
+    assert np.allclose(ErrorIndicator(commands, gap, scale, 1)(np.array([4.4e-3])), table[:, 3])
+    with pytest.raises(ValueError, match="--region-neighbours must be >= 1"):
+        ErrorIndicator(commands, table, scale, 0)
+    with pytest.raises(ValueError, match=r"error table \(2, 5\) does not match 4 commands"):
+        ErrorIndicator(commands[:4], table, scale)
+
+
+def test_the_error_choice_takes_the_region_accurate_around_the_command():
+    # Region 0's centre is the nearest, but its model is poor around the command; region 1's
+    # is good there. The distance choices pick region 0, the error choice region 1.
+    scale = np.array([0.01])
+    centres = np.array([[5e-3], [9e-3]])
+    commands = np.array([[3e-3], [5e-3], [6e-3], [7e-3]])
+    table = np.array([[0.005, 0.004, 0.03, 0.05], [0.04, 0.02, 0.008, 0.006]])
+    ind = ErrorIndicator(commands, table, scale, neighbours=2)
+    command = np.array([6.4e-3])
+    assert np.argmin(region_distances(command, centres, scale)) == 0
+    assert choose_region(command, centres, scale) == 0
+    assert choose_region(command, centres, scale, samples=ind) == 1
+    # The hysteresis is in predicted J error: region 0 (0.038) kept within 0.031 of 0.0072.
+    assert choose_region(command, centres, scale, 0, 0.035, ind) == 0
+    assert choose_region(command, centres, scale, 0, 0.025, ind) == 1
+
+
+def test_neighbour_order_visits_every_command_once_nearest_first():
+    cmds = np.array([[0.0], [5.0], [1.0], [4.0], [2.0]])
+    assert neighbour_order(cmds).tolist() == [0, 2, 4, 3, 1]
+
+
+@pytest.fixture(scope="module")
+def sampled(diamond_scene):
+    robot = softservo.Robot(diamond_scene)
+    cmds = workspace_commands(robot.max_displacement, SAMPLES, 0, robot.cable_names)
+    return robot, sample_workspace(robot, cmds)
+
+
+@pytest.fixture(scope="module")
+def error_set(diamond_scene, sampled):
+    robot, snap = sampled
+    options = ReduceOptions(samples=SAMPLES, modes=MODES, check_compliance=False)
+    local = LocalOptions(regions=REGIONS, per_region=8, choice="error")
+    return build_local(diamond_scene, robot, snap, options, local)
+
+
+def test_the_table_is_each_regions_reduced_j_error_at_the_samples(
+    diamond_scene, sampled, error_set
+):
+    _, snap = sampled
+    table = error_set.error_table
+    assert table.shape == (REGIONS, SAMPLES) and np.array_equal(
+        error_set.error_commands, snap.commands
+    )
+    assert np.all(np.isfinite(table)) and np.all(table >= 0)
+    # Spot checks against the full model solved afresh and the region's own reduced model.
+    full = softservo.Robot(diamond_scene)
+    full.workspace.rtol = 1e-10
+    for k, s in [(0, 5), (1, 17), (2, 23)]:
+        full.set_cable_displacement(snap.commands[s])
+        reduced = ReducedRobot(diamond_scene, error_set.parts[k])
+        reduced.set_cable_displacement(snap.commands[s])
+        jf = full.jacobian()
+        expected = np.linalg.norm(reduced.jacobian() - jf) / np.linalg.norm(jf)
+        assert table[k, s] == pytest.approx(expected, rel=1e-3, abs=1e-6)
+    # A region is accurate at its own training samples and less so elsewhere.
+    for k in range(REGIONS):
+        own = np.isin(snap.commands, error_set.members[k]).all(axis=1)
+        assert np.median(table[k, own]) < np.median(table[k, ~own])
+
+
+def test_the_error_choice_online_and_in_the_file(diamond_scene, sampled, error_set, tmp_path):
+    _, snap = sampled
+    assert error_set.choice == "error" and error_set.hysteresis == DEFAULT_ERROR_HYSTERESIS
+    back = load_local(error_set.save(tmp_path / "error.npz"))
+    assert back.choice == "error" and back.neighbours == error_set.neighbours
+    assert np.array_equal(back.error_table, error_set.error_table)
+    # At a sampled command the prediction is that sample's row: the region best there, which
+    # differs from the nearest centre's at some samples (else this would test nothing).
+    best = np.argmin(back.error_table, axis=0)
+    by_centre = [replace(back, choice="centre").region_of(c) for c in snap.commands]
+    assert [back.region_of(c) for c in snap.commands] == best.tolist()
+    assert np.any(best != np.array(by_centre))
+    # The online robot solves each command in that region.
+    robot = LocalReducedRobot(diamond_scene, replace(back, hysteresis=0.0))
+    for s in np.flatnonzero(best != np.array(by_centre))[:3]:
+        robot.set_cable_displacement(snap.commands[s])
+        assert robot.region == best[s]
+    # A set without the table refuses the choice, naming the option.
+    with pytest.raises(ValueError, match="--region-choice error needs the regions' error table"):
+        replace(back, error_table=None, error_commands=None)
+    # The other choices keep their default hysteresis.
+    assert LocalOptions(choice="samples").hysteresis_value == DEFAULT_HYSTERESIS
+    with pytest.raises(ValueError, match="--region-neighbours must be >= 1"):
+        LocalOptions(choice="error", neighbours=0)
+
+
+def test_the_cli_builds_the_error_choice(tmp_path, capsys):
+    out = tmp_path / "local.npz"
+    args = ["reduce", "diamond", "--out", str(out), "--samples", "8", "--modes", "6"]
+    args += ["--regions", "2", "--region-samples", "4", "--quiet"]
+    args += ["--region-choice", "error", "--region-neighbours", "3"]
+    assert cli_main([*args, "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["error_table_median"] > 0
+    local = load_local(out)
+    assert local.choice == "error" and local.neighbours == 3
+    assert local.hysteresis == DEFAULT_ERROR_HYSTERESIS and local.error_table.shape == (2, 8)
+    assert cli_main([*args, "--hysteresis", "0.01"]) == 0
+    table = capsys.readouterr().out
+    assert "region choice: error (from the 3 nearest samples), hysteresis 0.01" in table
+    assert load_local(out).hysteresis == 0.01
+    with pytest.raises(SystemExit):
+        cli_main([*args[:-1], "0"])
+    assert "--region-neighbours" in capsys.readouterr().err
