@@ -1,4 +1,5 @@
-"""The ``error`` region choice: each region's J error at the samples, predicted at a command."""
+"""The ``error`` region choice (each region's J error at the samples, predicted at a command)
+and the blend of the best regions (``--region-blend``)."""
 
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ from softservo.reduction.local_build import (
 from softservo.reduction.local_file import load_local
 from softservo.reduction.local_robot import LocalReducedRobot
 from softservo.reduction.region_errors import ErrorIndicator, neighbour_order
-from softservo.reduction.regions import choose_region, region_distances
+from softservo.reduction.regions import blend_weights, choose_region, region_distances
 from softservo.reduction.robot import ReducedRobot
 from softservo.reduction.sampling import sample_workspace, workspace_commands
 
@@ -151,3 +152,66 @@ def test_the_cli_builds_the_error_choice(tmp_path, capsys):
     with pytest.raises(SystemExit):
         cli_main([*args[:-1], "0"])
     assert "--region-neighbours" in capsys.readouterr().err
+
+
+def test_blend_weights_vanish_as_a_region_leaves_the_blend():
+    regions, w = blend_weights(np.array([0.010, 0.004, 0.012, 0.006]), 2)
+    assert regions.tolist() == [1, 3] and np.allclose(w, [0.6, 0.4])  # 0.010-0.004, 0.010-0.006
+    # Region 3's score nearing the next one's (region 0's): its weight goes to zero.
+    _, w = blend_weights(np.array([0.010, 0.004, 0.012, 0.00999]), 2)
+    assert w[1] < 2e-3
+    regions, w = blend_weights(np.array([0.010, 0.004, 0.012, 0.010]), 2)
+    assert regions.tolist() == [1] and np.allclose(w, [1.0])  # zero weight left out
+    regions, w = blend_weights(np.full(3, 0.01), 2)
+    assert len(regions) == 2 and np.allclose(w, 0.5)
+    regions, w = blend_weights(np.array([0.02, 0.01]), 5)  # more asked than there are
+    assert regions.tolist() == [1] and np.allclose(w, [1.0])
+
+
+def test_a_blended_robot_reads_the_weighted_mean_of_its_regions(diamond_scene, error_set):
+    local = replace(error_set, blend=2, hysteresis=0.0)
+    robot = LocalReducedRobot(diamond_scene, local)
+    command = np.array([5e-3, 2e-3, 4e-3, 1e-3])
+    regions, weights = local.blend_of(command)
+    assert len(regions) == 2 and 0 < weights[1] <= weights[0] < 1
+    robot.set_cable_displacement(command)
+    assert robot.region == regions[0] and robot.stats["blend"] == [
+        (int(k), float(w)) for k, w in zip(regions, weights, strict=True)
+    ]
+    alone = [ReducedRobot(diamond_scene, local.parts[k]) for k in regions]
+    for r in alone:
+        r.set_cable_displacement(command)
+
+    def mean(reading):
+        return weights[0] * reading(alone[0]) + weights[1] * reading(alone[1])
+
+    assert np.allclose(robot.effector_position(), mean(lambda r: r.effector_position()))
+    assert np.allclose(robot.cable_tension(), mean(lambda r: r.cable_tension()))
+    assert np.allclose(robot.node_positions(), mean(lambda r: r.node_positions()))
+    waa, wea = robot.compliance()
+    assert np.allclose(waa, mean(lambda r: r.compliance()[0]), rtol=1e-12, atol=0)
+    assert np.allclose(robot.jacobian(), wea @ np.linalg.inv(waa), rtol=1e-9, atol=1e-12)
+    # Not the chosen region's alone (else the blend would test nothing).
+    assert not np.allclose(robot.jacobian(), alone[0].jacobian(), rtol=1e-4, atol=0)
+    # An infeasible command keeps the last readings.
+    effector = robot.effector_position().copy()
+    with pytest.raises(softservo.InfeasibleCommandError):
+        robot.set_cable_displacement(np.array([0.5, 0.0, 0.0, 0.0]))
+    assert np.array_equal(robot.effector_position(), effector)
+    # A force command is solved in one region: its readings are that region's.
+    robot.set_cable_force(robot.cable_tension())
+    assert len(robot.stats["blend"]) == 1
+    assert np.array_equal(robot.jacobian(), robot.current.jacobian())
+    with pytest.raises(ValueError, match=r"--region-blend must lie in \[1, 3\]"):
+        replace(error_set, blend=4)
+
+
+def test_the_cli_writes_the_blend(tmp_path, capsys):
+    out = tmp_path / "local.npz"
+    args = ["reduce", "diamond", "--out", str(out), "--samples", "8", "--modes", "6"]
+    args += ["--regions", "2", "--region-samples", "4", "--quiet", "--region-choice", "error"]
+    assert cli_main([*args, "--region-blend", "2"]) == 0
+    assert "2 regions blended" in capsys.readouterr().out
+    assert load_local(out).blend == 2
+    assert cli_main([*args, "--region-blend", "3"]) != 0
+    assert "--region-blend must lie in [1, 2], got 3" in capsys.readouterr().err

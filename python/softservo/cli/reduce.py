@@ -145,6 +145,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         f"the command (default {DEFAULT_NEIGHBOURS})",
     )
     parser.add_argument(
+        "--region-blend",
+        type=positive_int,
+        default=1,
+        metavar="B",
+        help="with --regions: solve each displacement command in the B best regions of "
+        "--region-choice and blend their readings, weights continuous in the command (default "
+        "1: one region, B times the step's cost)",
+    )
+    parser.add_argument(
         "--hysteresis",
         type=non_negative_float,
         default=None,
@@ -213,6 +222,7 @@ def main(args: argparse.Namespace) -> int:
             ecsw_samples=args.region_ecsw_samples,
             choice=args.region_choice,
             neighbours=args.region_neighbours,
+            blend=args.region_blend,
         )
     console = Console(stderr=True)
     with Progress(
@@ -305,6 +315,8 @@ def print_local(local: LocalBasis, out: Path, scene: str, as_json: bool) -> int:
     choice = local.choice
     if choice == "error":
         choice += f" (from the {local.neighbours} nearest samples)"
+    if local.blend > 1:
+        choice += f", {local.blend} regions blended"
     Console().print(
         f"region choice: {choice}, hysteresis {local.hysteresis:g}; regions' J error at the "
         f"samples: median {100 * info['error_table_median']:.2f}%",

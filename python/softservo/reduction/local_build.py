@@ -70,6 +70,9 @@ class LocalOptions:
     choice: str = "centre"
     #: Samples the ``error`` choice weighs (`region_errors.ErrorIndicator`).
     neighbours: int = DEFAULT_NEIGHBOURS
+    #: Regions a displacement command is solved in online, the readings blended
+    #: (`local_robot`); 1: the one chosen region.
+    blend: int = 1
 
     def __post_init__(self) -> None:
         if self.ecsw_samples < 0:
@@ -86,6 +89,8 @@ class LocalOptions:
             raise ValueError(f"--shared-modes must be >= 0, got {self.shared_modes}")
         if self.hysteresis is not None and not self.hysteresis >= 0:
             raise ValueError(f"--hysteresis must be >= 0, got {self.hysteresis}")
+        if not 1 <= self.blend <= self.regions:
+            raise ValueError(f"--region-blend must lie in [1, {self.regions}], got {self.blend}")
         if self.neighbours < 1:
             raise ValueError(f"--region-neighbours must be >= 1, got {self.neighbours}")
 
@@ -222,6 +227,7 @@ def build_local(
         error_commands=snap.commands,
         error_table=errors,
         neighbours=local.neighbours,
+        blend=local.blend,
     )
 
 

@@ -30,7 +30,14 @@ from softservo.reduction.basis_file import (
     read_arrays,
 )
 from softservo.reduction.region_errors import DEFAULT_NEIGHBOURS, ErrorIndicator
-from softservo.reduction.regions import CHOICES, SampleDistance, Score, choose_region
+from softservo.reduction.regions import (
+    CHOICES,
+    SampleDistance,
+    Score,
+    blend_weights,
+    choose_region,
+    region_distances,
+)
 from softservo.toml_check import SceneError
 
 
@@ -53,6 +60,8 @@ class LocalBasis:
     error_table: np.ndarray | None = None
     #: Sampled states the ``error`` choice weighs (`region_errors.ErrorIndicator`).
     neighbours: int = DEFAULT_NEIGHBOURS
+    #: Regions a command is solved in and blended (`regions.blend_weights`); 1: one region.
+    blend: int = 1
 
     def __post_init__(self) -> None:
         if len(self.parts) != len(self.centres) or not self.parts:
@@ -65,6 +74,8 @@ class LocalBasis:
             self.members = [np.asarray(p.train_commands) for p in self.parts]
         if len(self.members) != len(self.parts):
             raise ValueError(f"{len(self.members)} member sets for {len(self.parts)} regions")
+        if not 1 <= self.blend <= len(self.parts):
+            raise ValueError(f"--region-blend must lie in [1, {len(self.parts)}], got {self.blend}")
         self._samples = SampleDistance(self.members, self.scale)
         self._errors: ErrorIndicator | None = None
         if self.error_table is not None and self.error_commands is not None:
@@ -88,8 +99,18 @@ class LocalBasis:
 
     def region_of(self, command: np.ndarray, current: int | None = None) -> int:
         """The region that solves `command` (`regions.choose_region`, by `choice`)."""
-        score: Score | None = {"samples": self._samples, "error": self._errors}.get(self.choice)
-        return choose_region(command, self.centres, self.scale, current, self.hysteresis, score)
+        return choose_region(
+            command, self.centres, self.scale, current, self.hysteresis, self._score()
+        )
+
+    def blend_of(self, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The `blend` best regions for `command` by `choice`, and their weights (no hysteresis)."""
+        scores = region_distances(command, self.centres, self.scale, self._score())
+        return blend_weights(scores, self.blend)
+
+    def _score(self) -> Score | None:
+        """The choice's score (None: the distance to the centres)."""
+        return {"samples": self._samples, "error": self._errors}.get(self.choice)
 
     def save(self, path: str | Path) -> Path:
         """Write the file (``.npz`` appended if missing)."""
@@ -103,6 +124,7 @@ class LocalBasis:
                         "hysteresis": self.hysteresis,
                         "choice": self.choice,
                         "neighbours": self.neighbours,
+                        "blend": self.blend,
                         **self.info,
                     }
                 )
@@ -144,6 +166,7 @@ def local_from_arrays(arrays: dict[str, np.ndarray], path: Path) -> LocalBasis:
         hysteresis = float(meta.pop("hysteresis"))
         choice = str(meta.pop("choice", "centre"))
         neighbours = int(meta.pop("neighbours", DEFAULT_NEIGHBOURS))
+        blend = int(meta.pop("blend", 1))
         parts = []
         for k in range(n):
             prefix = f"r{k}_"
@@ -166,6 +189,7 @@ def local_from_arrays(arrays: dict[str, np.ndarray], path: Path) -> LocalBasis:
             error_commands=arrays.get("error_commands"),
             error_table=arrays.get("error_table"),
             neighbours=neighbours,
+            blend=blend,
         )
     except (KeyError, TypeError, ValueError) as err:
         raise SceneError(f"{path}: incomplete set of local reduced bases ({err})") from None

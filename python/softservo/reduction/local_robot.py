@@ -4,7 +4,10 @@ Each region of the command box has its own reduced model (`local_file`); the rob
 `ReducedRobot` per region and solves a command in the region `LocalBasis.region_of` chooses
 (with hysteresis). A region's robot starts from its own last equilibrium (the regions' reduced
 coordinates are in different bases), so the first solve after a switch takes a few more
-Newton iterations; every reading is the current region's. Controllers and the predictor use it
+Newton iterations; every reading is the current region's. With ``blend`` B > 1 a displacement
+command is solved in the B best regions and the readings (effector, cables, node positions,
+Waa and Wea; J = Wea Waa⁻¹ of the blend) are their weighted mean (`regions.blend_weights`:
+weights continuous in the command, so no hysteresis). Controllers and the predictor use it
 unchanged.
 """
 
@@ -65,6 +68,12 @@ class LocalReducedRobot:
         #: Region switches since the last `reset`.
         self.switches = 0
         self._switched = False
+        self._blend_reset()
+
+    def _blend_reset(self) -> None:
+        # The regions the readings come from, their weights, and the command they solved.
+        self._regions, self._weights = np.array([self.region]), np.ones(1)
+        self._command: np.ndarray | None = np.zeros(len(self.local.scale))
 
     @property
     def current(self) -> ReducedRobot:
@@ -140,6 +149,7 @@ class LocalReducedRobot:
         self.region = self.local.region_of(np.zeros(self.n_actuators))
         self.switches = 0
         self._switched = False
+        self._blend_reset()
 
     def _switch(self, region: int) -> None:
         self._switched = region != self.region
@@ -150,13 +160,30 @@ class LocalReducedRobot:
     def set_cable_displacement(self, delta_a: np.ndarray) -> None:
         """Command absolute cable displacements (m, positive = pulled) and solve equilibrium.
 
-        Solved in the region of the command. A cable goes slack rather than push. On a failed
-        solve the robot keeps its region and last equilibrium, and the core's error is raised.
+        Solved in the region of the command (with ``blend`` > 1, in the best regions, the
+        readings blended). A cable goes slack rather than push. On a failed solve the robot
+        keeps its region and last equilibrium, and the core's error is raised.
         """
         delta = np.asarray(delta_a, dtype=np.float64)
-        region = self.local.region_of(delta, self.region)
-        self.robots[region].set_cable_displacement(delta)
-        self._switch(region)
+        if self.local.blend == 1:
+            region = self.local.region_of(delta, self.region)
+            self.robots[region].set_cable_displacement(delta)
+            regions, weights = np.array([region]), np.ones(1)
+        else:
+            regions, weights = self.local.blend_of(delta)
+            done: list[int] = []
+            try:
+                for k in regions:
+                    self.robots[k].set_cable_displacement(delta)
+                    done.append(int(k))
+            except Exception:
+                # Back to the last equilibrium in the regions that moved, then the error.
+                if self._command is not None:
+                    for k in done:
+                        self.robots[k].set_cable_displacement(self._command)
+                raise
+        self._switch(int(regions[0]))
+        self._regions, self._weights, self._command = regions, weights, delta.copy()
 
     def set_cable_force(self, tension: np.ndarray) -> None:
         """Command cable tensions (N, >= 0), shape (n_actuators,), and solve equilibrium.
@@ -170,36 +197,57 @@ class LocalReducedRobot:
         if region != self.region:
             self.robots[region].set_cable_force(force)
         self._switch(region)
+        # One region, not blended: a blend of force-controlled states has no one command.
+        self._regions, self._weights, self._command = np.array([region]), np.ones(1), None
+
+    def _mean(self, reading: Any) -> np.ndarray:
+        """The blend's weighted mean of one reading (the current region's when not blended)."""
+        if len(self._regions) == 1:
+            return reading(self.robots[int(self._regions[0])])
+        pairs = zip(self._regions, self._weights, strict=True)
+        return sum(w * reading(self.robots[int(k)]) for k, w in pairs)
 
     # Readings.
     def effector_position(self) -> np.ndarray:
         """Effector positions (m), shape (n_effector_dofs,)."""
-        return self.current.effector_position()
+        return self._mean(lambda r: r.effector_position())
 
     def cable_displacement(self) -> np.ndarray:
         """Current cable displacements L0 - L (m), shape (n_actuators,)."""
-        return self.current.cable_displacement()
+        return self._mean(lambda r: r.cable_displacement())
 
     def cable_tension(self) -> np.ndarray:
         """Current cable tensions (N, >= 0), shape (n_actuators,)."""
-        return self.current.cable_tension()
+        return self._mean(lambda r: r.cable_tension())
 
     def node_positions(self) -> np.ndarray:
-        """Node positions (m), shape (n_nodes, 3), from the current region's basis."""
-        return self.current.node_positions()
+        """Node positions (m), shape (n_nodes, 3), from the current region's basis (or blend)."""
+        return self._mean(lambda r: r.node_positions())
 
     def compliance(self, fresh: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """(Waa, Wea) at the current equilibrium (m/N), from the current region's tangent."""
-        return self.current.compliance(fresh)
+        if len(self._regions) == 1:
+            return self.robots[int(self._regions[0])].compliance(fresh)
+        waa = self._mean(lambda r: r.compliance(fresh)[0])
+        wea = self._mean(lambda r: r.compliance(fresh)[1])
+        return waa, wea
 
     def jacobian(self, fresh: bool = True) -> np.ndarray:
         """J = Wea Waa⁻¹ at the current equilibrium, shape (n_effector_dofs, n_actuators)."""
-        return self.current.jacobian(fresh)
+        if len(self._regions) == 1:
+            return self.robots[int(self._regions[0])].jacobian(fresh)
+        waa, wea = self.compliance(fresh)
+        return np.linalg.solve(waa.T, wea.T).T
 
     @property
     def stats(self) -> dict[str, Any]:
-        """What the last solve did, with its ``region`` and whether it ``switched`` there."""
-        return dict(self.current.stats, region=self.region, switched=self._switched)
+        """What the last solve did (in the current region), with its ``region``.
+
+        Also whether it ``switched`` there, and the ``blend``: the (region, weight) pairs the
+        readings come from.
+        """
+        blend = [(int(k), float(w)) for k, w in zip(self._regions, self._weights, strict=True)]
+        return dict(self.current.stats, region=self.region, switched=self._switched, blend=blend)
 
     def spawn(self) -> LocalReducedRobot:
         """A new robot sharing this one's reduced models, with its own states."""

@@ -159,3 +159,22 @@ def choose_region(
     if current is not None and dist[current] <= dist[best] + hysteresis:
         return int(current)
     return best
+
+
+def blend_weights(scores: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """The `count` best scored regions and their weights (summing to 1), for a blend.
+
+    Region k of the `count` best weighs s_next - s_k, s_next the score of the next region:
+    a region's weight falls to zero as its score reaches that of the first region left out,
+    so the blend changes continuously with the command when the set of regions changes
+    (equal weights where all the scores are equal). Regions of zero weight are left out.
+    """
+    order = np.argsort(scores, kind="stable")
+    count = min(int(count), len(order))
+    best = order[:count]
+    nxt = scores[order[count]] if count < len(order) else scores[order[-1]]
+    w = nxt - scores[best]
+    if not w.sum() > 0:
+        return best, np.full(count, 1.0 / count)
+    keep = w > 0
+    return best[keep], w[keep] / w[keep].sum()
