@@ -52,10 +52,10 @@ from softservo.reduction.local_build import (
     LocalOptions,
     build_local,
     error_table,
+    joined,
 )
 from softservo.reduction.local_file import load_local
 from softservo.reduction.local_robot import LocalReducedRobot
-from softservo.reduction.sampling import Snapshots
 from softservo.reduction.snapshot_file import load_snapshots, sampled_snapshots
 
 #: Sampling per mesh, as docs/reduction.md sampled them: 34k 40 with corners + 16 on faces, 70k
@@ -268,13 +268,7 @@ def cmd_table(key: str, args: argparse.Namespace) -> None:
             sampling_of(replace(opts, samples=n, faces=f)),
             key,
         )
-        snap = Snapshots(
-            *(
-                np.concatenate([getattr(snap, a), getattr(more, a)])
-                for a in ("commands", "displacements", "responses", "effectors", "tensions")
-            ),
-            failed=snap.failed + more.failed,
-        )
+        snap = joined(snap, more)
     robot = softservo.Robot(scene)
     for text in args.variants.split(","):
         file = model_file(key, parse_variant(text), Path(args.cache))

@@ -146,9 +146,23 @@ def test_the_cli_builds_the_error_choice(tmp_path, capsys):
     assert local.choice == "error" and local.neighbours == 3
     assert local.hysteresis == DEFAULT_ERROR_HYSTERESIS and local.error_table.shape == (2, 8)
     assert cli_main([*args, "--hysteresis", "0.01"]) == 0
-    table = capsys.readouterr().out
+    table = " ".join(capsys.readouterr().out.split())  # rich wraps long lines
     assert "region choice: error (from the 3 nearest samples), hysteresis 0.01" in table
     assert load_local(out).hysteresis == 0.01
+    # More states for the table only: the bases are the same, the table has 8 + 6 columns.
+    assert cli_main([*args, "--region-error-samples", "6", "--region-error-faces", "2"]) == 0
+    assert "J error at 14 states" in " ".join(capsys.readouterr().out.split())
+    wider = load_local(out)
+    assert wider.error_table.shape == (2, 14)
+    # The same entries up to the solves' tolerance (another path through the states).
+    assert np.allclose(wider.error_table[:, :8], local.error_table, rtol=1e-4, atol=1e-5)
+    assert np.array_equal(wider.parts[1].basis, local.parts[1].basis)
+    extra = wider.error_commands[8:]
+    assert np.sum(np.any(np.isclose(extra, 0.0) | np.isclose(extra, wider.scale), axis=1)) >= 2
+    assert cli_main([*args, "--region-error-samples", "2", "--region-error-faces", "3"]) != 0
+    assert "--region-error-faces 3 is more than --region-error-samples 2" in (
+        capsys.readouterr().err
+    )
     with pytest.raises(SystemExit):
         cli_main([*args[:-1], "0"])
     assert "--region-neighbours" in capsys.readouterr().err

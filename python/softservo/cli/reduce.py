@@ -145,6 +145,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         f"the command (default {DEFAULT_NEIGHBOURS})",
     )
     parser.add_argument(
+        "--region-error-samples",
+        type=non_negative_int,
+        default=0,
+        metavar="N",
+        help="with --regions: solve the full model at N more commands (sampled as --samples, "
+        "same seed) for the error table of --region-choice error only (default 0: the "
+        "training samples only)",
+    )
+    parser.add_argument(
+        "--region-error-faces",
+        type=non_negative_int,
+        default=0,
+        metavar="F",
+        help="with --region-error-samples: F of them on the faces of the box (as --faces)",
+    )
+    parser.add_argument(
         "--region-blend",
         type=positive_int,
         default=1,
@@ -223,6 +239,8 @@ def main(args: argparse.Namespace) -> int:
             choice=args.region_choice,
             neighbours=args.region_neighbours,
             blend=args.region_blend,
+            error_samples=args.region_error_samples,
+            error_faces=args.region_error_faces,
         )
     console = Console(stderr=True)
     with Progress(
@@ -318,8 +336,8 @@ def print_local(local: LocalBasis, out: Path, scene: str, as_json: bool) -> int:
     if local.blend > 1:
         choice += f", {local.blend} regions blended"
     Console().print(
-        f"region choice: {choice}, hysteresis {local.hysteresis:g}; regions' J error at the "
-        f"samples: median {100 * info['error_table_median']:.2f}%",
+        f"region choice: {choice}, hysteresis {local.hysteresis:g}; regions' J error at "
+        f"{info['error_states']} states: median {100 * info['error_table_median']:.2f}%",
         markup=False,
     )
     Console().print(

@@ -36,6 +36,7 @@ from softservo.reduction.region_errors import (
 from softservo.reduction.regions import CHOICES, region_centres, region_members
 from softservo.reduction.robot import ReducedRobot
 from softservo.reduction.sampling import Snapshots
+from softservo.reduction.snapshot_file import sampled_snapshots
 from softservo.robot import Robot
 from softservo.scene import Scene
 
@@ -73,6 +74,11 @@ class LocalOptions:
     #: Regions a displacement command is solved in online, the readings blended
     #: (`local_robot`); 1: the one chosen region.
     blend: int = 1
+    #: More full-model states for the error table only (not for the bases): the sampling of
+    #: `error_samples` commands, `error_faces` of them on faces (the training sampling's seed
+    #: and corners); 0: the training samples only.
+    error_samples: int = 0
+    error_faces: int = 0
 
     def __post_init__(self) -> None:
         if self.ecsw_samples < 0:
@@ -89,6 +95,16 @@ class LocalOptions:
             raise ValueError(f"--shared-modes must be >= 0, got {self.shared_modes}")
         if self.hysteresis is not None and not self.hysteresis >= 0:
             raise ValueError(f"--hysteresis must be >= 0, got {self.hysteresis}")
+        if self.error_samples < 0 or self.error_faces < 0:
+            raise ValueError(
+                "--region-error-samples and --region-error-faces must be >= 0, got "
+                f"{self.error_samples} and {self.error_faces}"
+            )
+        if self.error_faces > self.error_samples:
+            raise ValueError(
+                f"--region-error-faces {self.error_faces} is more than --region-error-samples "
+                f"{self.error_samples}"
+            )
         if not 1 <= self.blend <= self.regions:
             raise ValueError(f"--region-blend must lie in [1, {self.regions}], got {self.blend}")
         if self.neighbours < 1:
@@ -142,7 +158,16 @@ def reduce_scene_local(
     local = local if local is not None else LocalOptions()
     with single_blas_thread():
         robot, snap, info = sample_scene(scene, options, progress, snapshots)
-        out = build_local(scene, robot, snap, options, local, progress, info["sample_seconds"])
+        extra = None
+        if local.error_samples:
+            t0 = time.perf_counter()
+            settings = replace(options, samples=local.error_samples, faces=local.error_faces)
+            report = (lambda i, n: progress("error-table states", i, n)) if progress else None
+            extra = sampled_snapshots(scene, robot, settings, None, report)[0]
+            info["error_sample_seconds"] = float(time.perf_counter() - t0)
+        out = build_local(
+            scene, robot, snap, options, local, progress, info["sample_seconds"], extra
+        )
         out.info.update(info)
         return out
 
@@ -155,8 +180,12 @@ def build_local(
     local: LocalOptions,
     progress: Progress | None = None,
     sample_seconds: float = 0.0,
+    error_states: Snapshots | None = None,
 ) -> LocalBasis:
     """The regions' bases from sampled snapshots (the second half of `reduce_scene_local`).
+
+    The error table is measured at the samples and at `error_states` (states solved for the
+    table only).
 
     Raises
     ------
@@ -201,7 +230,8 @@ def build_local(
         )
         parts.append(part)
     t1 = time.perf_counter()
-    errors = error_table(scene, robot, snap, parts, progress)
+    table_states = snap if error_states is None else joined(snap, error_states)
+    errors = error_table(scene, robot, table_states, parts, progress)
     info = {
         "samples": len(snap.commands),
         "samples_failed": int(snap.failed),
@@ -213,6 +243,7 @@ def build_local(
         "sample_seconds": float(sample_seconds),
         "error_table_seconds": float(time.perf_counter() - t1),
         "error_table_median": float(np.nanmedian(errors)),
+        "error_states": len(table_states.commands),
         "build_seconds": float(time.perf_counter() - t0),
         "reduce_seconds": float(sample_seconds + time.perf_counter() - t0),
     }
@@ -224,10 +255,21 @@ def build_local(
         info,
         choice=local.choice,
         members=[snap.commands[rows] for rows in members],
-        error_commands=snap.commands,
+        error_commands=table_states.commands,
         error_table=errors,
         neighbours=local.neighbours,
         blend=local.blend,
+    )
+
+
+def joined(a: Snapshots, b: Snapshots) -> Snapshots:
+    """The snapshots of `a` then `b`."""
+    return Snapshots(
+        *(
+            np.concatenate([getattr(a, f), getattr(b, f)])
+            for f in ("commands", "displacements", "responses", "effectors", "tensions")
+        ),
+        failed=a.failed + b.failed,
     )
 
 

@@ -74,6 +74,7 @@ class LocalReducedRobot:
         # The regions the readings come from, their weights, and the command they solved.
         self._regions, self._weights = np.array([self.region]), np.ones(1)
         self._command: np.ndarray | None = np.zeros(len(self.local.scale))
+        self._blended: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def current(self) -> ReducedRobot:
@@ -184,6 +185,7 @@ class LocalReducedRobot:
                 raise
         self._switch(int(regions[0]))
         self._regions, self._weights, self._command = regions, weights, delta.copy()
+        self._blended = None
 
     def set_cable_force(self, tension: np.ndarray) -> None:
         """Command cable tensions (N, >= 0), shape (n_actuators,), and solve equilibrium.
@@ -199,6 +201,7 @@ class LocalReducedRobot:
         self._switch(region)
         # One region, not blended: a blend of force-controlled states has no one command.
         self._regions, self._weights, self._command = np.array([region]), np.ones(1), None
+        self._blended = None
 
     def _mean(self, reading: Any) -> np.ndarray:
         """The blend's weighted mean of one reading (the current region's when not blended)."""
@@ -228,9 +231,13 @@ class LocalReducedRobot:
         """(Waa, Wea) at the current equilibrium (m/N), from the current region's tangent."""
         if len(self._regions) == 1:
             return self.robots[int(self._regions[0])].compliance(fresh)
-        waa = self._mean(lambda r: r.compliance(fresh)[0])
-        wea = self._mean(lambda r: r.compliance(fresh)[1])
-        return waa, wea
+        if self._blended is None:
+            # Once per command: each region's compliance is a solve with its factor.
+            parts = [self.robots[int(k)].compliance(fresh) for k in self._regions]
+            waa = sum(w * p[0] for w, p in zip(self._weights, parts, strict=True))
+            wea = sum(w * p[1] for w, p in zip(self._weights, parts, strict=True))
+            self._blended = (np.asarray(waa), np.asarray(wea))
+        return self._blended[0].copy(), self._blended[1].copy()
 
     def jacobian(self, fresh: bool = True) -> np.ndarray:
         """J = Wea Waa⁻¹ at the current equilibrium, shape (n_effector_dofs, n_actuators)."""
