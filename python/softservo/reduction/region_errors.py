@@ -150,13 +150,19 @@ class ErrorIndicator:
         self.scale = np.asarray(scale, dtype=np.float64)
         self.points = np.asarray(commands, dtype=np.float64)[ok] / self.scale
         self.table = np.ascontiguousarray(table[:, ok])
+        self._rows = np.ascontiguousarray(self.table.T)  # one row per state: a cheap gather
         self.neighbours = min(int(neighbours), len(self.points))
+        # |p - x|² = |p|² - 2 p·x + |x|²: one small product per call (it runs every step).
+        self._twice = 2.0 * self.points / self.scale
+        self._squares = np.einsum("ij,ij->i", self.points, self.points)
 
     def __call__(self, command: np.ndarray) -> np.ndarray:
         """Predicted relative J error of each region at `command`, shape (regions,)."""
-        t = self.points - np.asarray(command, dtype=np.float64) / self.scale
-        dist = np.sqrt(np.einsum("ij,ij->i", t, t))
-        near = np.argpartition(dist, self.neighbours - 1)[: self.neighbours]
+        x = np.asarray(command, dtype=np.float64)
+        xs = x / self.scale
+        d2 = self._squares - self._twice @ x + xs @ xs
+        m = self.neighbours
+        near = np.argpartition(d2, m - 1)[:m] if m < len(d2) else np.arange(len(d2))
         # A command on a tabulated state takes that state's errors (weight 1/1e-9 dominates).
-        w = 1.0 / np.maximum(dist[near], 1e-9)
-        return self.table[:, near] @ (w / w.sum())
+        w = 1.0 / np.sqrt(np.maximum(d2[near], 1e-18))
+        return (w / w.sum()) @ self._rows[near]

@@ -169,10 +169,13 @@ def blend_weights(scores: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarra
     so the blend changes continuously with the command when the set of regions changes
     (equal weights where all the scores are equal). Regions of zero weight are left out.
     """
-    order = np.argsort(scores, kind="stable")
-    count = min(int(count), len(order))
+    n = len(scores)
+    count = min(int(count), n)
+    # The count + 1 best only (this runs every step): a partition, then their order.
+    head = np.argpartition(scores, count)[: count + 1] if count < n else np.arange(n)
+    order = head[np.argsort(scores[head], kind="stable")]
     best = order[:count]
-    nxt = scores[order[count]] if count < len(order) else scores[order[-1]]
+    nxt = scores[order[count]] if count < n else scores[order[-1]]
     w = nxt - scores[best]
     if not w.sum() > 0:
         return best, np.full(count, 1.0 / count)
