@@ -28,13 +28,22 @@ from softservo.reduction.build import (
 )
 from softservo.reduction.compliance import ComplianceCheck
 from softservo.reduction.local_file import LocalBasis
+from softservo.reduction.region_errors import (
+    DEFAULT_NEIGHBOURS,
+    region_error_table,
+    sample_jacobians,
+)
 from softservo.reduction.regions import CHOICES, region_centres, region_members
+from softservo.reduction.robot import ReducedRobot
 from softservo.reduction.sampling import Snapshots
+from softservo.reduction.snapshot_file import sampled_snapshots
 from softservo.robot import Robot
 from softservo.scene import Scene
 
-#: Default hysteresis of the online region choice (scaled units: 5% of the cables' ranges).
+#: Default hysteresis of the distance choices (scaled units: 5% of the cables' ranges).
 DEFAULT_HYSTERESIS = 0.05
+#: Default hysteresis of the ``error`` choice (relative J error: 0.2 points).
+DEFAULT_ERROR_HYSTERESIS = 0.002
 #: Default training samples per region, as a multiple of samples / regions (overlap).
 DEFAULT_OVERLAP = 2.0
 
@@ -47,7 +56,9 @@ class LocalOptions:
     #: Training samples per region (the nearest to its centre, and its own cell's); 0: the
     #: overlap DEFAULT_OVERLAP times samples / regions.
     per_region: int = 0
-    hysteresis: float = DEFAULT_HYSTERESIS
+    #: In the choice's units (`regions.choose_region`); None: DEFAULT_ERROR_HYSTERESIS for
+    #: the ``error`` choice, DEFAULT_HYSTERESIS for the others.
+    hysteresis: float | None = None
     #: Leading modes every region shares: the global POD of all samples (then each region's
     #: own POD of what they leave of its samples).
     shared_modes: int = 0
@@ -55,8 +66,19 @@ class LocalOptions:
     #: samples); 0: its POD samples only.
     ecsw_samples: int = 0
     #: The online choice of a region (`regions.CHOICES`): the nearest centre, or the region
-    #: whose POD samples are nearest the command on average.
+    #: whose POD samples are nearest the command on average, or the region predicted most
+    #: accurate from its J error at the nearest samples (`region_errors`).
     choice: str = "centre"
+    #: Samples the ``error`` choice weighs (`region_errors.ErrorIndicator`).
+    neighbours: int = DEFAULT_NEIGHBOURS
+    #: Regions a displacement command is solved in online, the readings blended
+    #: (`local_robot`); 1: the one chosen region.
+    blend: int = 1
+    #: More full-model states for the error table only (not for the bases): the sampling of
+    #: `error_samples` commands, `error_faces` of them on faces (the training sampling's seed
+    #: and corners); 0: the training samples only.
+    error_samples: int = 0
+    error_faces: int = 0
 
     def __post_init__(self) -> None:
         if self.ecsw_samples < 0:
@@ -71,8 +93,29 @@ class LocalOptions:
             raise ValueError(f"--region-samples must be >= 0, got {self.per_region}")
         if self.shared_modes < 0:
             raise ValueError(f"--shared-modes must be >= 0, got {self.shared_modes}")
-        if not self.hysteresis >= 0:
+        if self.hysteresis is not None and not self.hysteresis >= 0:
             raise ValueError(f"--hysteresis must be >= 0, got {self.hysteresis}")
+        if self.error_samples < 0 or self.error_faces < 0:
+            raise ValueError(
+                "--region-error-samples and --region-error-faces must be >= 0, got "
+                f"{self.error_samples} and {self.error_faces}"
+            )
+        if self.error_faces > self.error_samples:
+            raise ValueError(
+                f"--region-error-faces {self.error_faces} is more than --region-error-samples "
+                f"{self.error_samples}"
+            )
+        if not 1 <= self.blend <= self.regions:
+            raise ValueError(f"--region-blend must lie in [1, {self.regions}], got {self.blend}")
+        if self.neighbours < 1:
+            raise ValueError(f"--region-neighbours must be >= 1, got {self.neighbours}")
+
+    @property
+    def hysteresis_value(self) -> float:
+        """The hysteresis, or the default of the choice."""
+        if self.hysteresis is not None:
+            return float(self.hysteresis)
+        return DEFAULT_ERROR_HYSTERESIS if self.choice == "error" else DEFAULT_HYSTERESIS
 
     def samples_per_region(self, samples: int) -> int:
         """Training samples per region for `samples` in all."""
@@ -115,7 +158,16 @@ def reduce_scene_local(
     local = local if local is not None else LocalOptions()
     with single_blas_thread():
         robot, snap, info = sample_scene(scene, options, progress, snapshots)
-        out = build_local(scene, robot, snap, options, local, progress, info["sample_seconds"])
+        extra = None
+        if local.error_samples:
+            t0 = time.perf_counter()
+            settings = replace(options, samples=local.error_samples, faces=local.error_faces)
+            report = (lambda i, n: progress("error-table states", i, n)) if progress else None
+            extra = sampled_snapshots(scene, robot, settings, None, report)[0]
+            info["error_sample_seconds"] = float(time.perf_counter() - t0)
+        out = build_local(
+            scene, robot, snap, options, local, progress, info["sample_seconds"], extra
+        )
         out.info.update(info)
         return out
 
@@ -128,8 +180,12 @@ def build_local(
     local: LocalOptions,
     progress: Progress | None = None,
     sample_seconds: float = 0.0,
+    error_states: Snapshots | None = None,
 ) -> LocalBasis:
     """The regions' bases from sampled snapshots (the second half of `reduce_scene_local`).
+
+    The error table is measured at the samples and at `error_states` (states solved for the
+    table only).
 
     Raises
     ------
@@ -173,6 +229,9 @@ def build_local(
             ecsw_samples=len(fit),
         )
         parts.append(part)
+    t1 = time.perf_counter()
+    table_states = snap if error_states is None else joined(snap, error_states)
+    errors = error_table(scene, robot, table_states, parts, progress)
     info = {
         "samples": len(snap.commands),
         "samples_failed": int(snap.failed),
@@ -182,6 +241,9 @@ def build_local(
         "modes": [p.modes for p in parts],
         "ecsw_elements": [len(p.elements) for p in parts],
         "sample_seconds": float(sample_seconds),
+        "error_table_seconds": float(time.perf_counter() - t1),
+        "error_table_median": float(np.nanmedian(errors)),
+        "error_states": len(table_states.commands),
         "build_seconds": float(time.perf_counter() - t0),
         "reduce_seconds": float(sample_seconds + time.perf_counter() - t0),
     }
@@ -189,10 +251,50 @@ def build_local(
         parts,
         centres,
         scale,
-        local.hysteresis,
+        local.hysteresis_value,
         info,
         choice=local.choice,
         members=[snap.commands[rows] for rows in members],
+        error_commands=table_states.commands,
+        error_table=errors,
+        neighbours=local.neighbours,
+        blend=local.blend,
+    )
+
+
+def joined(a: Snapshots, b: Snapshots) -> Snapshots:
+    """The snapshots of `a` then `b`."""
+    return Snapshots(
+        *(
+            np.concatenate([getattr(a, f), getattr(b, f)])
+            for f in ("commands", "displacements", "responses", "effectors", "tensions")
+        ),
+        failed=a.failed + b.failed,
+    )
+
+
+def error_table(
+    scene: Scene,
+    robot: Robot,
+    snap: Snapshots,
+    parts: list[ReducedBasis],
+    progress: Progress | None = None,
+) -> np.ndarray:
+    """Every region's reduced J error at every sample, shape (regions, samples).
+
+    The full J from the snapshots (`region_errors.sample_jacobians`: one re-solve per sample),
+    each region's from its own reduced model (`ReducedRobot`, the scene's settings: what the
+    online model solves).
+    """
+    jac = sample_jacobians(
+        robot, snap, (lambda i, n: progress("full J at the samples", i, n)) if progress else None
+    )
+    robots = [ReducedRobot(scene, part) for part in parts]
+    return region_error_table(
+        robots,
+        snap.commands,
+        jac,
+        (lambda i, n: progress("region errors", i, n)) if progress else None,
     )
 
 

@@ -1,9 +1,11 @@
 """A set of local reduced bases in one ``.npz`` file: one `ReducedBasis` per command region.
 
-The file holds the region centres and scale (`regions`), the online choice (``centre`` or
-``samples``) and its hysteresis, each region's POD training commands (``member_commands``,
-``member_counts``: what the ``samples`` choice measures; a file without them uses each basis'
-``train_commands``), and every region's basis with its own sampled elements (the arrays of
+The file holds the region centres and scale (`regions`), the online choice (``centre``,
+``samples`` or ``error``) and its hysteresis, each region's POD training commands
+(``member_commands``, ``member_counts``: what the ``samples`` choice measures; a file without
+them uses each basis' ``train_commands``), each region's reduced J error at the sampled
+commands (``error_commands``, ``error_table``: what the ``error`` choice predicts from,
+`region_errors`; optional), and every region's basis with its own sampled elements (the arrays of
 `ReducedBasis.arrays`, each name prefixed ``r<k>_``). Every region carries the fingerprint of
 the model it was built for, so a stale set is refused as a single basis is
 (`check_local_fingerprint`).
@@ -27,7 +29,15 @@ from softservo.reduction.basis_file import (
     npz_path,
     read_arrays,
 )
-from softservo.reduction.regions import CHOICES, SampleDistance, choose_region
+from softservo.reduction.region_errors import DEFAULT_NEIGHBOURS, ErrorIndicator
+from softservo.reduction.regions import (
+    CHOICES,
+    SampleDistance,
+    Score,
+    blend_weights,
+    choose_region,
+    region_distances,
+)
 from softservo.toml_check import SceneError
 
 
@@ -44,6 +54,14 @@ class LocalBasis:
     choice: str = "centre"
     #: Each region's POD training commands (m); None: each basis' ``train_commands``.
     members: list[np.ndarray] | None = None
+    #: The sampled commands (m), shape (S, n_a), at which `error_table` was measured.
+    error_commands: np.ndarray | None = None
+    #: Each region's relative J error there, shape (regions, S) (`region_errors`).
+    error_table: np.ndarray | None = None
+    #: Sampled states the ``error`` choice weighs (`region_errors.ErrorIndicator`).
+    neighbours: int = DEFAULT_NEIGHBOURS
+    #: Regions a command is solved in and blended (`regions.blend_weights`); 1: one region.
+    blend: int = 1
 
     def __post_init__(self) -> None:
         if len(self.parts) != len(self.centres) or not self.parts:
@@ -56,7 +74,23 @@ class LocalBasis:
             self.members = [np.asarray(p.train_commands) for p in self.parts]
         if len(self.members) != len(self.parts):
             raise ValueError(f"{len(self.members)} member sets for {len(self.parts)} regions")
+        if not 1 <= self.blend <= len(self.parts):
+            raise ValueError(f"--region-blend must lie in [1, {len(self.parts)}], got {self.blend}")
         self._samples = SampleDistance(self.members, self.scale)
+        self._errors: ErrorIndicator | None = None
+        if self.error_table is not None and self.error_commands is not None:
+            if self.error_table.shape[0] != len(self.parts):
+                raise ValueError(
+                    f"error table of {self.error_table.shape[0]} regions for {len(self.parts)}"
+                )
+            self._errors = ErrorIndicator(
+                self.error_commands, self.error_table, self.scale, self.neighbours
+            )
+        elif self.choice == "error":
+            raise ValueError(
+                "--region-choice error needs the regions' error table (a set built by this "
+                "version of softservo reduce --regions)"
+            )
 
     @property
     def regions(self) -> int:
@@ -65,8 +99,18 @@ class LocalBasis:
 
     def region_of(self, command: np.ndarray, current: int | None = None) -> int:
         """The region that solves `command` (`regions.choose_region`, by `choice`)."""
-        samples = self._samples if self.choice == "samples" else None
-        return choose_region(command, self.centres, self.scale, current, self.hysteresis, samples)
+        return choose_region(
+            command, self.centres, self.scale, current, self.hysteresis, self._score()
+        )
+
+    def blend_of(self, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The `blend` best regions for `command` by `choice`, and their weights (no hysteresis)."""
+        scores = region_distances(command, self.centres, self.scale, self._score())
+        return blend_weights(scores, self.blend)
+
+    def _score(self) -> Score | None:
+        """The choice's score (None: the distance to the centres)."""
+        return {"samples": self._samples, "error": self._errors}.get(self.choice)
 
     def save(self, path: str | Path) -> Path:
         """Write the file (``.npz`` appended if missing)."""
@@ -79,6 +123,8 @@ class LocalBasis:
                         "regions": self.regions,
                         "hysteresis": self.hysteresis,
                         "choice": self.choice,
+                        "neighbours": self.neighbours,
+                        "blend": self.blend,
                         **self.info,
                     }
                 )
@@ -88,6 +134,8 @@ class LocalBasis:
             "member_commands": np.vstack(self.members),
             "member_counts": np.array([len(m) for m in self.members]),
         }
+        if self.error_table is not None and self.error_commands is not None:
+            arrays.update(error_commands=self.error_commands, error_table=self.error_table)
         for k, part in enumerate(self.parts):
             arrays.update({f"r{k}_{name}": a for name, a in part.arrays().items()})
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -117,6 +165,8 @@ def local_from_arrays(arrays: dict[str, np.ndarray], path: Path) -> LocalBasis:
         n = int(meta.pop("regions"))
         hysteresis = float(meta.pop("hysteresis"))
         choice = str(meta.pop("choice", "centre"))
+        neighbours = int(meta.pop("neighbours", DEFAULT_NEIGHBOURS))
+        blend = int(meta.pop("blend", 1))
         parts = []
         for k in range(n):
             prefix = f"r{k}_"
@@ -136,6 +186,10 @@ def local_from_arrays(arrays: dict[str, np.ndarray], path: Path) -> LocalBasis:
             info=meta,
             choice=choice,
             members=members,
+            error_commands=arrays.get("error_commands"),
+            error_table=arrays.get("error_table"),
+            neighbours=neighbours,
+            blend=blend,
         )
     except (KeyError, TypeError, ValueError) as err:
         raise SceneError(f"{path}: incomplete set of local reduced bases ({err})") from None
