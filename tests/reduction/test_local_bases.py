@@ -181,6 +181,10 @@ def test_the_cli_builds_the_wide_fit_and_the_samples_choice(tmp_path, capsys):
     assert cli_main([*args, *wide]) == 0  # the table, from the saved snapshots
     table = capsys.readouterr().out
     assert table.count("ECSW") == 2 and "region choice: samples" in table  # two ECSW columns
+    # Without --region-choice the set chooses by predicted error (its table is always built).
+    assert cli_main(args) == 0
+    assert "region choice: error" in capsys.readouterr().out
+    assert load_local(out).choice == "error" and load_local(out).error_table is not None
     with pytest.raises(SystemExit):
         cli_main([*args, "--region-choice", "nearest"])
     assert "invalid choice: 'nearest'" in capsys.readouterr().err

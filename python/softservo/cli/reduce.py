@@ -130,11 +130,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--region-choice",
         choices=CHOICES,
-        default="centre",
-        help="with --regions: solve a command in the region of the nearest centre (default), "
-        "in the region whose training samples are nearest it on average (samples), or in the "
-        "region whose reduced J error at the samples around it is smallest (error: every "
-        "region is solved at every sample offline)",
+        default="error",
+        help="with --regions: solve a command in the region whose reduced J error at the "
+        "samples around it is smallest (error, the default: every region is solved at every "
+        "sample offline), in the region of the nearest centre (centre), or in the region "
+        "whose training samples are nearest it on average (samples)",
     )
     parser.add_argument(
         "--region-neighbours",

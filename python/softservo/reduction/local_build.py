@@ -68,7 +68,7 @@ class LocalOptions:
     #: The online choice of a region (`regions.CHOICES`): the nearest centre, or the region
     #: whose POD samples are nearest the command on average, or the region predicted most
     #: accurate from its J error at the nearest samples (`region_errors`).
-    choice: str = "centre"
+    choice: str = "error"
     #: Samples the ``error`` choice weighs (`region_errors.ErrorIndicator`).
     neighbours: int = DEFAULT_NEIGHBOURS
     #: Regions a displacement command is solved in online, the readings blended
