@@ -152,6 +152,18 @@ int force_block(const ReducedModel& m, ReducedState& st, int b) {
   return -1;
 }
 
+// The twist coefficients D of lane l of a block's element_FR column (fr) for a tangent kind
+// other than Consistent, whose D the force pass keeps: corotational_twist at the lane's F, R.
+Mat3 lane_twist(const ReducedModel& m, const double* fr, int l, TangentKind kind) {
+  Mat3 Fe, Re;
+  for (int k = 0; k < 9; ++k) {
+    Fe(k % 3, k / 3) = fr[4 * k + l];
+    Re(k % 3, k / 3) = fr[4 * (9 + k) + l];
+  }
+  bool projected = false;
+  return corotational_twist(Fe, Re, m.mu, m.lambda, kind, projected);
+}
+
 // Z_e = g_e^T A_e (4 x r) and W_e = c_e Z_e, c_e = diag(lambda w_e, w_e D_e), of the four
 // elements of block b, mode by mode across the lanes, into slot s of the chunk's scratch:
 // (Z_e)_{c i} of lane l at [((s P + i) 4 + c) 4 + l] of st.Zc (W likewise in st.Wc).
@@ -168,13 +180,7 @@ void block_columns(const ReducedModel& m, ReducedState& st, int b, int s, Tangen
   } else {
     for (int k = 0; k < 9; ++k) C[k % 3][k / 3].setZero();
     for (int l = 0; l < std::min(4, m.n_elements - 4 * b); ++l) {
-      Mat3 Fe, Re;
-      for (int k = 0; k < 9; ++k) {
-        Fe(k % 3, k / 3) = fr[4 * k + l];
-        Re(k % 3, k / 3) = fr[4 * (9 + k) + l];
-      }
-      bool projected = false;
-      const Mat3 D = corotational_twist(Fe, Re, m.mu, m.lambda, kind, projected);
+      const Mat3 D = lane_twist(m, fr, l, kind);
       for (int k = 0; k < 9; ++k) C[k % 3][k / 3][l] = w[l] * D(k % 3, k / 3);
     }
   }
@@ -318,13 +324,7 @@ void tangent_elements(const ReducedModel& m, ReducedState& st, int e0, int count
     if (kind == TangentKind::Consistent) {
       for (int k = 0; k < 9; ++k) coef[9 + k] = w * fr[4 * (18 + k) + l];
     } else {
-      Mat3 Fe, Re;
-      for (int k = 0; k < 9; ++k) {
-        Fe(k % 3, k / 3) = fr[4 * k + l];
-        Re(k % 3, k / 3) = fr[4 * (9 + k) + l];
-      }
-      bool projected = false;
-      const Mat3 D = corotational_twist(Fe, Re, m.mu, m.lambda, kind, projected);
+      const Mat3 D = lane_twist(m, fr, l, kind);
       for (int k = 0; k < 9; ++k) coef[9 + k] = w * D(k % 3, k / 3);
     }
     coef[18] = m.lambda * w;

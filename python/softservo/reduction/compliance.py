@@ -15,7 +15,7 @@ compliance, not the shapes, sets the number of modes (docs/reduction.md).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,6 +69,34 @@ def reduced_jacobian(
     return waa, (he[:, :r] @ x) @ np.linalg.pinv(waa)
 
 
+def snapshot_states(
+    robot: Robot, snap: Snapshots
+) -> Iterator[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
+    """The full model at every snapshot state: (index, Haᵀ, Heᵀ, responses) where it re-solves.
+
+    Each state is restored from its node displacements and re-solved at its command (one
+    Newton iteration as a rule), so the workspace then holds the state's cable tensions and
+    tangent; the cable and effector projections are read there. A state the full model fails
+    at is skipped (the robot reset).
+    """
+    model, ws = robot.model, robot.workspace
+    dof = np.asarray(model.dof_index)
+    free = dof >= 0
+    rest = np.asarray(model.rest_positions)
+    for s, (cmd, u, y) in enumerate(
+        zip(snap.commands, snap.displacements, snap.responses, strict=True)
+    ):
+        x = rest.copy()
+        x[free] += u[dof[free]]
+        try:
+            ws.positions = x
+            robot.set_cable_displacement(cmd)
+        except FemError:
+            robot.reset()
+            continue
+        yield s, np.asarray(ws.cable_projection), np.asarray(ws.effector_projection), y
+
+
 def check_compliance(
     robot: Robot,
     snap: Snapshots,
@@ -91,24 +119,9 @@ def check_compliance(
     r_max = basis.shape[1]
     if len(ranks) == 0 or ranks.min() < 1 or ranks.max() > r_max:
         raise ValueError(f"ranks must lie in [1, {r_max}], got {ranks.tolist()}")
-    model, ws = robot.model, robot.workspace
-    dof = np.asarray(model.dof_index)
-    free = dof >= 0
-    rest = np.asarray(model.rest_positions)
+    ws = robot.workspace
     rows = []
-    for s, (cmd, u, y) in enumerate(
-        zip(snap.commands, snap.displacements, snap.responses, strict=True)
-    ):
-        x = rest.copy()
-        x[free] += u[dof[free]]
-        try:
-            ws.positions = x
-            robot.set_cable_displacement(cmd)
-        except FemError:
-            robot.reset()
-            continue
-        hat = np.asarray(ws.cable_projection)
-        het = np.asarray(ws.effector_projection)
+    for s, hat, het, y in snapshot_states(robot, snap):
         kr = basis.T @ symmetric_product(ws.assemble_tangent("consistent"), basis)
         ha, he = hat.T @ basis, het.T @ basis
         waa_full = hat.T @ y.T

@@ -18,6 +18,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from softservo._fem import FemError
+from softservo.reduction.compliance import snapshot_states
 from softservo.reduction.sampling import Snapshots
 from softservo.robot import Robot
 
@@ -36,24 +37,8 @@ def sample_jacobians(
     Newton iteration as a rule, `compliance.check_compliance`) for its cable projection; J
     comes from the snapshot's static responses. NaN where the full model failed there.
     """
-    model, ws = robot.model, robot.workspace
-    dof = np.asarray(model.dof_index)
-    free = dof >= 0
-    rest = np.asarray(model.rest_positions)
     out = np.full((len(snap.commands), robot.n_effector_dofs, robot.n_actuators), np.nan)
-    for s, (cmd, u, y) in enumerate(
-        zip(snap.commands, snap.displacements, snap.responses, strict=True)
-    ):
-        x = rest.copy()
-        x[free] += u[dof[free]]
-        try:
-            ws.positions = x
-            robot.set_cable_displacement(cmd)
-        except FemError:
-            robot.reset()
-            continue
-        hat = np.asarray(ws.cable_projection)
-        het = np.asarray(ws.effector_projection)
+    for s, hat, het, y in snapshot_states(robot, snap):
         out[s] = (het.T @ y.T) @ np.linalg.inv(hat.T @ y.T)
         if progress is not None:
             progress(s + 1, len(snap.commands))
