@@ -67,3 +67,28 @@ def test_the_summary_is_on_disk_before_the_figures(scene_path, tmp_path, monkeyp
     summary = json.loads((tmp_path / SUMMARY_FILE).read_text())
     assert summary["steps"] == 4 and summary["interrupted"] is True
     assert summary["figures_note"] == "interrupted while drawing the figures"
+
+
+def test_a_stop_signal_while_the_folder_is_claimed_leaves_no_folder(
+    scene_path, tmp_path, monkeypatch
+):
+    """Ctrl-C (or SIGTERM under `StopSignals`) that lands inside the claim of a new folder, after
+    its lock file exists: the run stops with KeyboardInterrupt and the folder is gone again (a
+    signal raised inside RunFolder's constructor would leave it behind, unreleased)."""
+    import os
+    import signal
+
+    import softservo.experiments.runner as runner
+
+    class SignalledWhileClaiming(RunFolder):
+        def __init__(self, folder):
+            super().__init__(folder)
+            os.kill(os.getpid(), signal.SIGINT)  # delivered before the constructor returns
+
+    monkeypatch.setattr(runner, "RunFolder", SignalledWhileClaiming)
+    out = tmp_path / "run"
+    spec = ExperimentSpec(steps=4, trajectory=TrajectorySpec(lift=0.005, approach_steps=2))
+    with pytest.raises(KeyboardInterrupt):
+        run_experiment(spec, scene_path, out, plant=make_standin(scene_path), progress=False)
+    assert not out.exists()
+    RunFolder(out).release()  # and free: no lock held

@@ -168,10 +168,15 @@ def run_experiment(
         done is in the log and the summary covers it.
     """
     scene_obj = resolve_scene(scene)
-    with RunFolder(out) as claim, StopSignals() as signals:
-        return _run_in_folder(
-            spec, scene_obj, claim, signals, model, plant, trajectory, progress, plots, console
-        )
+    with StopSignals() as signals:
+        # A stop signal while the folder is being claimed is raised only once the claim is
+        # whole, inside it, so the claim is released (and a folder it created removed).
+        signals.hold()
+        with RunFolder(out) as claim:
+            signals.release()
+            return _run_in_folder(
+                spec, scene_obj, claim, signals, model, plant, trajectory, progress, plots, console
+            )
 
 
 def _run_in_folder(
