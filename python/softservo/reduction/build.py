@@ -294,6 +294,42 @@ def sample_scene(
     return robot, snap, info
 
 
+def checked_basis(
+    robot: Robot,
+    snap: Snapshots,
+    options: ReduceOptions,
+    progress: Progress | None = None,
+    leading: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, ComplianceCheck | None, float]:
+    """The POD basis of `snap` with the modes `options` ask for, and its compliance check.
+
+    With automatic modes the basis keeps the fewest whose Galerkin J error at the training
+    states is within ``j_tol`` (`compliance_check`; all of them if none is).
+
+    Returns
+    -------
+    basis : numpy.ndarray
+        Orthonormal columns, shape (n_free, modes).
+    energy : numpy.ndarray
+        The POD's energy fraction per column (`pod_basis`), before any truncation.
+    check : ComplianceCheck or None
+        The check, None when it was not run.
+    seconds : float
+        Its wall time.
+    """
+    columns = snap.displacements.shape[0] * (1 + snap.responses.shape[1])
+    columns += 0 if leading is None else leading.shape[1]
+    asked = options.modes if options.modes is not None else min(options.max_modes, columns)
+    basis, energy = pod_basis(snap, asked, leading)
+    t0 = time.perf_counter()
+    check = compliance_check(robot, snap, basis, options, progress)
+    seconds = time.perf_counter() - t0
+    if options.modes is None and check is not None:
+        kept = check.smallest_rank(options.j_tol) or asked
+        basis = np.ascontiguousarray(basis[:, :kept])
+    return basis, energy, check, seconds
+
+
 def build_from_snapshots(
     scene: Scene,
     robot: Robot,
@@ -312,16 +348,7 @@ def build_from_snapshots(
     t_sample = time.perf_counter() - t0
     model = robot.model
     mesh = scene.load_mesh()
-    columns = snap.displacements.shape[0] * (1 + snap.responses.shape[1])
-    columns += 0 if leading is None else leading.shape[1]
-    asked = options.modes if options.modes is not None else min(options.max_modes, columns)
-    basis, energy = pod_basis(snap, asked, leading)
-    t_check = time.perf_counter()
-    check = compliance_check(robot, snap, basis, options, progress)
-    t_check = time.perf_counter() - t_check
-    if options.modes is None and check is not None:
-        kept = check.smallest_rank(options.j_tol) or asked
-        basis = np.ascontiguousarray(basis[:, :kept])
+    basis, energy, check, t_check = checked_basis(robot, snap, options, progress, leading)
     vnodes = node_basis(model, basis)
     q_train = snap.displacements @ basis
     directions = tangent_directions(snap, basis, q_train, options.ecsw_tangent_states)

@@ -22,11 +22,10 @@ from softservo.reduction.build import (
     Progress,
     ReduceOptions,
     build_from_snapshots,
-    compliance_check,
+    checked_basis,
     pod_basis,
     sample_scene,
 )
-from softservo.reduction.compliance import ComplianceCheck
 from softservo.reduction.local_file import LocalBasis
 from softservo.reduction.region_errors import (
     DEFAULT_NEIGHBOURS,
@@ -313,15 +312,7 @@ def wide_ecsw_part(
     The basis is passed to `build_from_snapshots` as the leading columns of a rank equal to
     its own, so it is kept as it is and only the ECSW fit sees the states of `fit`.
     """
-    pod = subset(snap, rows)
-    columns = len(rows) * (1 + snap.responses.shape[1]) + (0 if shared is None else shared.shape[1])
-    asked = options.modes if options.modes is not None else min(options.max_modes, columns)
-    basis = pod_basis(pod, asked, shared)[0]
-    t0 = time.perf_counter()
-    check: ComplianceCheck | None = compliance_check(robot, pod, basis, options, progress)
-    seconds = time.perf_counter() - t0
-    if options.modes is None and check is not None:
-        basis = np.ascontiguousarray(basis[:, : check.smallest_rank(options.j_tol) or asked])
+    basis, _, check, seconds = checked_basis(robot, subset(snap, rows), options, progress, shared)
     part = build_from_snapshots(
         scene,
         robot,
