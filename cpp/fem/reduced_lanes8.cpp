@@ -1,7 +1,8 @@
-// Eight-lane force pass of the reduced model (see reduced_lanes8.hpp for why this unit alone is
-// compiled with -mavx512f and includes neither Eigen nor the standard library). The arithmetic
-// is reduced_passes.cpp's force_block line for line, on __m512d with GCC/Clang's vector
-// operators (so -ffp-contract gives the same fused multiply-adds as the four-lane code);
+// The reduced model's AVX-512 element passes (see reduced_lanes8.hpp for why this unit alone is
+// compiled with -mavx512f and includes neither Eigen nor the standard library): the force pass
+// in eight lanes, whose arithmetic is reduced_passes.cpp's force_block line for line, and the
+// tangent along the modes (Z_e as block_columns computes it). On __m512d with GCC/Clang's
+// vector operators (so -ffp-contract gives the same fused multiply-adds as the four-lane code);
 // comparisons and selections are AVX-512 mask intrinsics.
 #include "fem/reduced_lanes8.hpp"
 
@@ -224,16 +225,15 @@ void chunk_columns(const TangentChunk& t, int l) {
     V a[9];
     for (int k = 0; k < 9; ++k) a[k] = load(A + k * P + v);
     V z[4];
+    for (int c = 0; c < 4; ++c) z[c] = _mm512_setzero_pd();
     for (int row = 0; row < 3; ++row) {
       // Entries (row, column 0 / 1 / 2) of dF, and R(row, 0..2).
       const V &a0 = a[row], &a1 = a[3 + row], &a2 = a[6 + row];
       const V &r0 = R[row], &r1 = R[3 + row], &r2 = R[6 + row];
-      const V t0 = a0 * r0 + a1 * r1 + a2 * r2, t1 = a1 * r2 - a2 * r1;
-      const V t2 = a2 * r0 - a0 * r2, t3 = a0 * r1 - a1 * r0;
-      z[0] = row == 0 ? t0 : z[0] + t0;
-      z[1] = row == 0 ? t1 : z[1] + t1;
-      z[2] = row == 0 ? t2 : z[2] + t2;
-      z[3] = row == 0 ? t3 : z[3] + t3;
+      z[0] += a0 * r0 + a1 * r1 + a2 * r2;
+      z[1] += a1 * r2 - a2 * r1;
+      z[2] += a2 * r0 - a0 * r2;
+      z[3] += a0 * r1 - a1 * r0;
     }
     for (int c = 0; c < 4; ++c) _mm512_storeu_pd(Z + c * P + v, z[c]);
   }
