@@ -159,7 +159,7 @@ def cmd_held_out(key: str, args: argparse.Namespace) -> None:
 
 
 def parse_variant(text: str) -> dict[str, Any]:
-    """single:M or regions:K:M[:S], then optionally +E, @TOL and ~CHOICE[/H[/N[/B]]].
+    """single:M or regions:K:M[:S], then optionally +E, @TOL and ~CHOICE[/H[/N[/B[/G]]]].
 
     M a number of modes or auto, S samples per region, E the samples nearest each region's
     centre its ECSW set is fitted on (a superset of its POD samples; ``softservo reduce
@@ -168,7 +168,8 @@ def parse_variant(text: str) -> dict[str, Any]:
     (``--hysteresis``; default the file's, or for ``error`` on a file of another choice
     DEFAULT_ERROR_HYSTERESIS), N the samples the ``error`` choice weighs
     (``--region-neighbours``; default the file's), B the regions blended
-    (``--region-blend``; default the file's); an empty H or N keeps the file's. The choice does not
+    (``--region-blend``; default the file's), G its margin (``--region-blend-margin``);
+    an empty H, N or B keeps the file's. The choice does not
     change the build: variants that differ only in it share one model file, and evaluate
     runs each with its own choice.
     """
@@ -176,6 +177,7 @@ def parse_variant(text: str) -> dict[str, Any]:
     choice, _, hysteresis = choice.partition("/")
     hysteresis, _, neighbours = hysteresis.partition("/")
     neighbours, _, blend = neighbours.partition("/")
+    blend, _, margin = blend.partition("/")
     name = text
     text, _, tol = text.partition("@")
     text, _, ecsw_n = text.partition("+")
@@ -187,6 +189,7 @@ def parse_variant(text: str) -> dict[str, Any]:
     v["hysteresis"] = float(hysteresis) if hysteresis else None
     v["neighbours"] = int(neighbours) if neighbours else None
     v["blend"] = int(blend) if blend else None
+    v["margin"] = float(margin) if margin else None
     return v
 
 
@@ -388,6 +391,8 @@ def cmd_evaluate(key: str, args: argparse.Namespace) -> None:
                 local = replace(local, neighbours=v["neighbours"])
             if v["blend"] is not None:
                 local = replace(local, blend=v["blend"])
+            if v["margin"] is not None:
+                local = replace(local, blend_margin=v["margin"])
             robot.local = local
         results_choice = getattr(getattr(robot, "local", None), "choice", None)
         robot.state.rtol = RTOL

@@ -67,5 +67,6 @@ void define_errors(py::module_& m);
 void define_model(py::module_& m);
 void define_workspace(py::module_& m);
 void define_reduced(py::module_& m);
+void define_regions(py::module_& m);
 
 }  // namespace bindings

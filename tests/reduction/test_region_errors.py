@@ -46,6 +46,36 @@ def test_the_prediction_weighs_the_nearest_states_by_inverse_distance():
         ErrorIndicator(commands[:4], table, scale)
 
 
+def test_the_core_prediction_is_the_weighted_mean_at_the_nearest_states():
+    # Random table in 4 cables: the core's prediction against the formula written out here.
+    rng = np.random.default_rng(3)
+    scale = np.array([0.02, 0.015, 0.02, 0.01])
+    commands = rng.random((60, 4)) * scale
+    table = rng.random((7, 60)) * 0.03
+    ind = ErrorIndicator(commands, table, scale, neighbours=5, cable_names="abcd")
+    for x in [*(rng.random((20, 4)) * scale), commands[11], 1.3 * scale]:
+        d2 = np.sum((commands / scale - x / scale) ** 2, axis=1)
+        near = np.argsort(d2)[:5]
+        w = 1.0 / np.sqrt(np.maximum(d2[near], 1e-18))
+        expected = table[:, near] @ w / w.sum()
+        assert np.allclose(ind(x), expected, rtol=1e-13, atol=0)
+        # The choice and the blend from the same prediction, in one core call each.
+        assert ind.core.choose(x, -1, 0.0) == int(np.argmin(expected))
+        regions, weights = ind.core.blend(x, 3, np.inf)
+        ref_regions, ref_weights = blend_weights(expected, 3)
+        assert regions.tolist() == ref_regions.tolist()
+        assert np.allclose(weights, ref_weights, rtol=1e-9)
+    assert np.allclose(ind(commands[11]), table[:, 11], rtol=1e-8)  # on a state: its errors
+    # More neighbours than states: every state weighs.
+    assert ErrorIndicator(commands[:3], table[:, :3], scale, 10).neighbours == 3
+    with pytest.raises(softservo.InputError, match=r"cable 2 'c': displacement command is nan"):
+        ind(np.array([0.0, 0.0, np.nan, 0.0]))
+    with pytest.raises(softservo.InputError, match="expected 4 cable commands, got 3"):
+        ind(np.zeros(3))
+    with pytest.raises(softservo.InputError, match="3 cable names for 4 cable limits"):
+        ErrorIndicator(commands, table, scale, 5, cable_names="abc")
+
+
 def test_the_error_choice_takes_the_region_accurate_around_the_command():
     # Region 0's centre is the nearest, but its model is poor around the command; region 1's
     # is good there. The distance choices pick region 0, the error choice region 1.
@@ -182,6 +212,30 @@ def test_blend_weights_vanish_as_a_region_leaves_the_blend():
     assert regions.tolist() == [1] and np.allclose(w, [1.0])
 
 
+def test_a_blend_margin_leaves_out_a_region_clearly_worse_than_the_best():
+    scores = np.array([0.010, 0.004, 0.012, 0.006])
+    # Region 3 is 0.002 above the best: in the blend with a margin of 0.003, weight
+    # min(0.010 - 0.006, 0.003 - 0.002) = 0.001 against min(0.006, 0.003) = 0.003 for region 1.
+    regions, w = blend_weights(scores, 2, margin=0.003)
+    assert regions.tolist() == [1, 3] and np.allclose(w, [0.75, 0.25])
+    # Within 0.002 of the best it is left out: one region, one solve.
+    regions, w = blend_weights(scores, 2, margin=0.002)
+    assert regions.tolist() == [1] and np.allclose(w, [1.0])
+    # The weight goes to zero continuously as the second score leaves the margin.
+    second = [
+        blend_weights(np.array([0.010, 0.004, 0.012, s]), 2, 0.003)[1]
+        for s in np.linspace(0.0065, 0.0071, 61)
+    ]
+    w2 = np.array([w[1] if len(w) == 2 else 0.0 for w in second])
+    assert w2[0] > 0.1 and w2[-1] == 0.0 and np.max(np.abs(np.diff(w2))) < 0.01
+    # Equal scores: the regions weigh the same, whatever the margin.
+    regions, w = blend_weights(np.full(3, 0.01), 2, margin=1e-6)
+    assert len(regions) == 2 and np.allclose(w, 0.5)
+    for bad in (0.0, -1.0, np.nan):
+        with pytest.raises(softservo.InputError, match="--region-blend-margin must be > 0"):
+            blend_weights(scores, 2, margin=bad)
+
+
 def test_a_blended_robot_reads_the_weighted_mean_of_its_regions(diamond_scene, error_set):
     local = replace(error_set, blend=2, hysteresis=0.0)
     robot = LocalReducedRobot(diamond_scene, local)
@@ -218,6 +272,21 @@ def test_a_blended_robot_reads_the_weighted_mean_of_its_regions(diamond_scene, e
     assert np.array_equal(robot.jacobian(), robot.current.jacobian())
     with pytest.raises(ValueError, match=r"--region-blend must lie in \[1, 3\]"):
         replace(error_set, blend=4)
+    with pytest.raises(ValueError, match="--region-blend-margin must be > 0, got 0"):
+        replace(error_set, blend=2, blend_margin=0.0)
+
+
+def test_a_blend_margin_solves_a_clear_command_in_one_region(diamond_scene, error_set):
+    # A margin below every gap between the best two predictions: one region per command,
+    # that of the unblended choice (hysteresis 0), with its readings.
+    local = replace(error_set, blend=2, hysteresis=0.0, blend_margin=1e-12)
+    robot = LocalReducedRobot(diamond_scene, local)
+    single = LocalReducedRobot(diamond_scene, replace(error_set, hysteresis=0.0))
+    for command in ([5e-3, 2e-3, 4e-3, 1e-3], [1e-3, 6e-3, 0.0, 3e-3]):
+        robot.set_cable_displacement(np.array(command))
+        single.set_cable_displacement(np.array(command))
+        assert len(robot.stats["blend"]) == 1 and robot.region == single.region
+        assert np.allclose(robot.jacobian(), single.jacobian(), rtol=1e-10, atol=0)
 
 
 def test_the_cli_writes_the_blend(tmp_path, capsys):
@@ -226,6 +295,12 @@ def test_the_cli_writes_the_blend(tmp_path, capsys):
     args += ["--regions", "2", "--region-samples", "4", "--quiet", "--region-choice", "error"]
     assert cli_main([*args, "--region-blend", "2"]) == 0
     assert "2 regions blended" in capsys.readouterr().out
-    assert load_local(out).blend == 2
+    assert load_local(out).blend == 2 and load_local(out).blend_margin == np.inf
+    assert cli_main([*args, "--region-blend", "2", "--region-blend-margin", "0.004"]) == 0
+    assert "2 regions blended within 0.004 of the best" in " ".join(capsys.readouterr().out.split())
+    assert load_local(out).blend_margin == 0.004
+    with pytest.raises(SystemExit):
+        cli_main([*args, "--region-blend-margin", "0"])
+    assert "--region-blend-margin" in capsys.readouterr().err
     assert cli_main([*args, "--region-blend", "3"]) != 0
     assert "--region-blend must lie in [1, 2], got 3" in capsys.readouterr().err

@@ -7,6 +7,7 @@ element set, writes one ``.npz`` file and prints what it cost and what to add to
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 import numpy as np
@@ -170,6 +171,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "1: one region, B times the step's cost)",
     )
     parser.add_argument(
+        "--region-blend-margin",
+        type=positive_float,
+        default=math.inf,
+        metavar="M",
+        help="with --region-blend: a region joins the blend only while its score (with "
+        "--region-choice error its predicted relative J error) is within M of the best's, so a "
+        "command with one clearly best region takes one solve (default: no margin)",
+    )
+    parser.add_argument(
         "--hysteresis",
         type=non_negative_float,
         default=None,
@@ -239,6 +249,7 @@ def main(args: argparse.Namespace) -> int:
             choice=args.region_choice,
             neighbours=args.region_neighbours,
             blend=args.region_blend,
+            blend_margin=args.region_blend_margin,
             error_samples=args.region_error_samples,
             error_faces=args.region_error_faces,
         )
@@ -335,6 +346,8 @@ def print_local(local: LocalBasis, out: Path, scene: str, as_json: bool) -> int:
         choice += f" (from the {local.neighbours} nearest samples)"
     if local.blend > 1:
         choice += f", {local.blend} regions blended"
+        if not math.isinf(local.blend_margin):
+            choice += f" within {local.blend_margin:g} of the best"
     Console().print(
         f"region choice: {choice}, hysteresis {local.hysteresis:g}; regions' J error at "
         f"{info['error_states']} states: median {100 * info['error_table_median']:.2f}%",

@@ -14,6 +14,7 @@ the model it was built for, so a stale set is refused as a single basis is
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -62,6 +63,9 @@ class LocalBasis:
     neighbours: int = DEFAULT_NEIGHBOURS
     #: Regions a command is solved in and blended (`regions.blend_weights`); 1: one region.
     blend: int = 1
+    #: A region joins the blend only while its score is within this of the best's
+    #: (`regions.blend_weights`; infinite: the `blend` best always).
+    blend_margin: float = math.inf
 
     def __post_init__(self) -> None:
         if len(self.parts) != len(self.centres) or not self.parts:
@@ -76,6 +80,8 @@ class LocalBasis:
             raise ValueError(f"{len(self.members)} member sets for {len(self.parts)} regions")
         if not 1 <= self.blend <= len(self.parts):
             raise ValueError(f"--region-blend must lie in [1, {len(self.parts)}], got {self.blend}")
+        if not self.blend_margin > 0:
+            raise ValueError(f"--region-blend-margin must be > 0, got {self.blend_margin}")
         self._samples = SampleDistance(self.members, self.scale)
         self._errors: ErrorIndicator | None = None
         if self.error_table is not None and self.error_commands is not None:
@@ -83,8 +89,9 @@ class LocalBasis:
                 raise ValueError(
                     f"error table of {self.error_table.shape[0]} regions for {len(self.parts)}"
                 )
+            names = [c["name"] for c in self.parts[0].cables]
             self._errors = ErrorIndicator(
-                self.error_commands, self.error_table, self.scale, self.neighbours
+                self.error_commands, self.error_table, self.scale, self.neighbours, names
             )
         elif self.choice == "error":
             raise ValueError(
@@ -99,14 +106,21 @@ class LocalBasis:
 
     def region_of(self, command: np.ndarray, current: int | None = None) -> int:
         """The region that solves `command` (`regions.choose_region`, by `choice`)."""
+        if self.choice == "error" and self._errors is not None:
+            # The prediction and the choice in one core call (this runs every model step).
+            x = np.asarray(command, dtype=np.float64)
+            return self._errors.core.choose(x, -1 if current is None else current, self.hysteresis)
         return choose_region(
             command, self.centres, self.scale, current, self.hysteresis, self._score()
         )
 
     def blend_of(self, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The `blend` best regions for `command` by `choice`, and their weights (no hysteresis)."""
+        if self.choice == "error" and self._errors is not None:
+            x = np.asarray(command, dtype=np.float64)
+            return self._errors.core.blend(x, self.blend, self.blend_margin)
         scores = region_distances(command, self.centres, self.scale, self._score())
-        return blend_weights(scores, self.blend)
+        return blend_weights(scores, self.blend, self.blend_margin)
 
     def _score(self) -> Score | None:
         """The choice's score (None: the distance to the centres)."""
@@ -115,6 +129,8 @@ class LocalBasis:
     def save(self, path: str | Path) -> Path:
         """Write the file (``.npz`` appended if missing)."""
         path = npz_path(path)
+        # JSON has no infinity: None is "no margin".
+        margin = None if math.isinf(self.blend_margin) else self.blend_margin
         arrays: dict[str, np.ndarray] = {
             "format": np.array(LOCAL_FORMAT),
             "meta": np.array(
@@ -125,6 +141,7 @@ class LocalBasis:
                         "choice": self.choice,
                         "neighbours": self.neighbours,
                         "blend": self.blend,
+                        "blend_margin": margin,
                         **self.info,
                     }
                 )
@@ -167,6 +184,7 @@ def local_from_arrays(arrays: dict[str, np.ndarray], path: Path) -> LocalBasis:
         choice = str(meta.pop("choice", "centre"))
         neighbours = int(meta.pop("neighbours", DEFAULT_NEIGHBOURS))
         blend = int(meta.pop("blend", 1))
+        margin = meta.pop("blend_margin", None)
         parts = []
         for k in range(n):
             prefix = f"r{k}_"
@@ -190,6 +208,7 @@ def local_from_arrays(arrays: dict[str, np.ndarray], path: Path) -> LocalBasis:
             error_table=arrays.get("error_table"),
             neighbours=neighbours,
             blend=blend,
+            blend_margin=math.inf if margin is None else float(margin),
         )
     except (KeyError, TypeError, ValueError) as err:
         raise SceneError(f"{path}: incomplete set of local reduced bases ({err})") from None

@@ -17,7 +17,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from softservo._fem import FemError
+from softservo._fem import FemError, RegionErrors
 from softservo.reduction.compliance import snapshot_states
 from softservo.reduction.sampling import Snapshots
 from softservo.robot import Robot
@@ -103,6 +103,8 @@ class ErrorIndicator:
     The prediction is the inverse-distance weighted mean (scaled commands) of the region's
     tabulated error at the `neighbours` sampled commands nearest the command: a region whose
     model holds the states around the command is predicted good there, whatever its distance.
+    It runs every model step, in the core (`softservo._fem.RegionErrors`, which also makes the
+    choice and the blend from it: `choose`, `blend`).
 
     Parameters
     ----------
@@ -115,6 +117,8 @@ class ErrorIndicator:
         Each cable's limit (m).
     neighbours : int
         How many of the nearest tabulated commands the prediction weighs.
+    cable_names : sequence of str, optional
+        The cables, so that a bad command's error names its cable.
     """
 
     def __init__(
@@ -123,6 +127,7 @@ class ErrorIndicator:
         table: np.ndarray,
         scale: np.ndarray,
         neighbours: int = DEFAULT_NEIGHBOURS,
+        cable_names: Sequence[str] = (),
     ) -> None:
         table = np.asarray(table, dtype=np.float64)
         ok = np.all(np.isfinite(table), axis=0)
@@ -135,19 +140,11 @@ class ErrorIndicator:
         self.scale = np.asarray(scale, dtype=np.float64)
         self.points = np.asarray(commands, dtype=np.float64)[ok] / self.scale
         self.table = np.ascontiguousarray(table[:, ok])
-        self._rows = np.ascontiguousarray(self.table.T)  # one row per state: a cheap gather
         self.neighbours = min(int(neighbours), len(self.points))
-        # |p - x|² = |p|² - 2 p·x + |x|²: one small product per call (it runs every step).
-        self._twice = 2.0 * self.points / self.scale
-        self._squares = np.einsum("ij,ij->i", self.points, self.points)
+        self.core = RegionErrors(
+            self.points, self.table, self.scale, self.neighbours, list(cable_names)
+        )
 
     def __call__(self, command: np.ndarray) -> np.ndarray:
         """Predicted relative J error of each region at `command`, shape (regions,)."""
-        x = np.asarray(command, dtype=np.float64)
-        xs = x / self.scale
-        d2 = self._squares - self._twice @ x + xs @ xs
-        m = self.neighbours
-        near = np.argpartition(d2, m - 1)[:m] if m < len(d2) else np.arange(len(d2))
-        # A command on a tabulated state takes that state's errors (weight 1/1e-9 dominates).
-        w = 1.0 / np.sqrt(np.maximum(d2[near], 1e-18))
-        return (w / w.sum()) @ self._rows[near]
+        return self.core.predict(np.asarray(command, dtype=np.float64))

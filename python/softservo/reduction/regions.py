@@ -15,9 +15,12 @@ measured.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
+
+from softservo import _fem
 
 #: Lloyd iterations of the k-means of the training commands (they settle in far fewer).
 KMEANS_ITERATIONS = 50
@@ -161,23 +164,23 @@ def choose_region(
     return best
 
 
-def blend_weights(scores: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+def blend_weights(
+    scores: np.ndarray, count: int, margin: float = math.inf
+) -> tuple[np.ndarray, np.ndarray]:
     """The `count` best scored regions and their weights (summing to 1), for a blend.
 
-    Region k of the `count` best weighs s_next - s_k, s_next the score of the next region:
-    a region's weight falls to zero as its score reaches that of the first region left out,
-    so the blend changes continuously with the command when the set of regions changes
-    (equal weights where all the scores are equal). Regions of zero weight are left out.
+    Region k of the `count` best weighs min(s_next - s_k, margin - (s_k - s_best)), s_next the
+    score of the first region left out: a region's weight falls to zero as its score reaches
+    s_next or lies `margin` above the best one's, so the blend changes continuously with the
+    command when the set of regions changes (equal weights where all the scores are equal),
+    and with a finite margin a command whose best region is clearly best is solved in it
+    alone. Regions of zero weight are left out; the best comes first. (In the core,
+    `softservo._fem.blend_weights`: it runs every model step.)
+
+    >>> regions, weights = blend_weights(np.array([0.010, 0.004, 0.012, 0.006]), 2)
+    >>> regions.tolist(), weights.round(3).tolist()
+    ([1, 3], [0.6, 0.4])
+    >>> blend_weights(np.array([0.010, 0.004, 0.012, 0.006]), 2, margin=0.001)[0].tolist()
+    [1]
     """
-    n = len(scores)
-    count = min(int(count), n)
-    # The count + 1 best only (this runs every step): a partition, then their order.
-    head = np.argpartition(scores, count)[: count + 1] if count < n else np.arange(n)
-    order = head[np.argsort(scores[head], kind="stable")]
-    best = order[:count]
-    nxt = scores[order[count]] if count < n else scores[order[-1]]
-    w = nxt - scores[best]
-    if not w.sum() > 0:
-        return best, np.full(count, 1.0 / count)
-    keep = w > 0
-    return best[keep], w[keep] / w[keep].sum()
+    return _fem.blend_weights(np.asarray(scores, dtype=np.float64), int(count), float(margin))
