@@ -168,7 +168,7 @@ def parse_variant(text: str) -> dict[str, Any]:
     (``--hysteresis``; default the file's, or for ``error`` on a file of another choice
     DEFAULT_ERROR_HYSTERESIS), N the samples the ``error`` choice weighs
     (``--region-neighbours``; default the file's), B the regions blended
-    (``--region-blend``; default the file's), G its margin (``--region-blend-margin``);
+    (``--region-blend``; default the file's), G its level (``--region-blend-above``);
     an empty H, N or B keeps the file's. The choice does not
     change the build: variants that differ only in it share one model file, and evaluate
     runs each with its own choice.
@@ -177,7 +177,7 @@ def parse_variant(text: str) -> dict[str, Any]:
     choice, _, hysteresis = choice.partition("/")
     hysteresis, _, neighbours = hysteresis.partition("/")
     neighbours, _, blend = neighbours.partition("/")
-    blend, _, margin = blend.partition("/")
+    blend, _, above = blend.partition("/")
     name = text
     text, _, tol = text.partition("@")
     text, _, ecsw_n = text.partition("+")
@@ -189,7 +189,7 @@ def parse_variant(text: str) -> dict[str, Any]:
     v["hysteresis"] = float(hysteresis) if hysteresis else None
     v["neighbours"] = int(neighbours) if neighbours else None
     v["blend"] = int(blend) if blend else None
-    v["margin"] = float(margin) if margin else None
+    v["above"] = float(above) if above else None
     return v
 
 
@@ -294,9 +294,10 @@ def cmd_table(key: str, args: argparse.Namespace) -> None:
 def held_errors(robot: Any, cmds: np.ndarray, ref: list[tuple]) -> dict[str, Any]:
     """Effector (mm) and relative J errors on the held-out path, with the worst commands."""
     robot.reset()
-    eff, jac, regions = [], [], []
+    eff, jac, regions, count = [], [], [], []
     for cmd, (e, j, _t) in zip(cmds, ref, strict=True):
         robot.set_cable_displacement(cmd)
+        count.append(solves(robot))
         eff.append(1e3 * np.linalg.norm(robot.effector_position() - e))
         jac.append(np.linalg.norm(robot.jacobian() - j) / np.linalg.norm(j))
         regions.append(int(getattr(robot, "region", 0)))
@@ -320,14 +321,21 @@ def held_errors(robot: Any, cmds: np.ndarray, ref: list[tuple]) -> dict[str, Any
         ],
         "worst_effector_command_mm": [round(1e3 * c, 1) for c in cmds[int(np.argmax(eff))]],
         "commands": len(cmds),
+        "solves_per_command": float(np.mean(count)),
     }
 
 
-def time_round(robot: Any, cmds: np.ndarray, warmup: int) -> tuple[float, float, float]:
-    """Median wall and CPU step (us) over cmds[warmup:], and the mean region switches."""
+def solves(robot: Any) -> int:
+    """Regions the robot's last displacement command was solved in (1 unless blended)."""
+    return len(robot.stats.get("blend", [0])) if hasattr(robot, "local") else 1
+
+
+def time_round(robot: Any, cmds: np.ndarray, warmup: int) -> tuple[float, ...]:
+    """Median wall and CPU step (us) over cmds[warmup:], the region switches, the mean and
+    p90 CPU step (us) and the mean regions solved per step."""
     robot.reset()
     ramp_to_circle(robot)
-    wall, cpu = [], []
+    wall, cpu, count = [], [], []
     switches0 = getattr(robot, "switches", 0)
     for k, cmd in enumerate(cmds):
         w0, c0 = time.perf_counter(), time.process_time()
@@ -339,10 +347,14 @@ def time_round(robot: Any, cmds: np.ndarray, warmup: int) -> tuple[float, float,
         if k >= warmup:
             wall.append(w)
             cpu.append(c)
+            count.append(solves(robot))
     return (
         1e6 * float(np.median(wall)),
         1e6 * float(np.median(cpu)),
         getattr(robot, "switches", 0) - switches0,
+        1e6 * float(np.mean(cpu)),
+        1e6 * float(np.percentile(cpu, 90)),
+        float(np.mean(count)),
     )
 
 
@@ -391,8 +403,8 @@ def cmd_evaluate(key: str, args: argparse.Namespace) -> None:
                 local = replace(local, neighbours=v["neighbours"])
             if v["blend"] is not None:
                 local = replace(local, blend=v["blend"])
-            if v["margin"] is not None:
-                local = replace(local, blend_margin=v["margin"])
+            if v["above"] is not None:
+                local = replace(local, blend_above=v["above"])
             robot.local = local
         results_choice = getattr(getattr(robot, "local", None), "choice", None)
         robot.state.rtol = RTOL
@@ -422,7 +434,8 @@ def cmd_evaluate(key: str, args: argparse.Namespace) -> None:
         print(
             f"{text}: modes {results[text]['modes']} elements {results[text]['elements']} "
             f"effector {e['effector_median_mm']:.3f}/{e['effector_max_mm']:.3f} mm "
-            f"J {100 * e['j_median']:.2f}/{100 * e['j_p90']:.2f}/{100 * e['j_max']:.2f}%",
+            f"J {100 * e['j_median']:.2f}/{100 * e['j_p90']:.2f}/{100 * e['j_max']:.2f}% "
+            f"({e['solves_per_command']:.2f} solves a command)",
             flush=True,
         )
     n_act = next(iter(robots.values())).n_actuators
@@ -445,11 +458,17 @@ def cmd_evaluate(key: str, args: argparse.Namespace) -> None:
             "rate_wall_hz": 1e6 / float(np.median(wall)),
             "cpu_ratio_to_first_rounds": ratio,
             "switches_per_round": [t[2] for t in timing[text]],
+            "mean_cpu_us_rounds": [t[3] for t in timing[text]],
+            "p90_cpu_us_rounds": [t[4] for t in timing[text]],
+            "solves_per_step_rounds": [t[5] for t in timing[text]],
         }
         print(
             f"{text}: step CPU {np.median(cpu):.0f} us ({1e6 / np.median(cpu):.0f} Hz), "
             f"ratio to {base} {np.median(ratio):.2f} "
-            f"(rounds {', '.join(f'{r:.2f}' for r in ratio)})",
+            f"(rounds {', '.join(f'{r:.2f}' for r in ratio)}); mean "
+            f"{np.median([t[3] for t in timing[text]]):.0f} us, p90 "
+            f"{np.median([t[4] for t in timing[text]]):.0f} us, "
+            f"{np.mean([t[5] for t in timing[text]]):.2f} solves a step",
             flush=True,
         )
     summary = {

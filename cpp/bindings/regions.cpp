@@ -58,27 +58,28 @@ Each region's relative J error predicted at a command from a table at sampled st
           "The region predicted best, or current (>= 0) while within hysteresis of it.")
       .def(
           "blend",
-          [](const fem::RegionErrors& e, const Array& command, int count, double margin) {
+          [](const fem::RegionErrors& e, const Array& command, int count, double level) {
             fem::VecX scores;
             e.predict(to_vector(command, -1, "command"), scores);
             std::vector<int> regions;
             std::vector<double> weights;
-            fem::blend_regions(scores, count, margin, regions, weights);
+            fem::blend_regions(scores, count, level, regions, weights);
             return blend_tuple(regions, weights);
           },
-          py::arg("command"), py::arg("count"), py::arg("margin"),
+          py::arg("command"), py::arg("count"), py::arg("level"),
           "(regions, weights) of the blend of the count regions predicted best (blend_weights).");
   m.def(
       "blend_weights",
-      [](const Array& scores, int count, double margin) {
+      [](const Array& scores, int count, double level) {
         std::vector<int> regions;
         std::vector<double> weights;
-        fem::blend_regions(to_vector(scores, -1, "region scores"), count, margin, regions, weights);
+        fem::blend_regions(to_vector(scores, -1, "region scores"), count, level, regions, weights);
         return blend_tuple(regions, weights);
       },
-      py::arg("scores"), py::arg("count"), py::arg("margin"),
+      py::arg("scores"), py::arg("count"), py::arg("level"),
       "(regions, weights): the count best scored regions of a blend, best first, weights "
-      "min(s_next - s_k, margin - (s_k - s_best)) normalised (zero weights left out).");
+      "min(s_next - s_k, s_best - level - (s_k - s_best)) normalised (zero weights left out; "
+      "the best alone where s_best <= level).");
 }
 
 }  // namespace bindings

@@ -86,12 +86,14 @@ int choose_region(const VecX& scores, int current, double hysteresis) {
   return static_cast<int>(best);
 }
 
-void blend_regions(const VecX& scores, int count, double margin, std::vector<int>& regions,
+void blend_regions(const VecX& scores, int count, double level, std::vector<int>& regions,
                    std::vector<double>& weights) {
   const int n = static_cast<int>(scores.size());
   if (n == 0) throw InputError("region blend: no region scores");
   if (!scores.allFinite()) throw InputError("region blend: the region scores must be finite");
-  if (!(margin > 0)) throw InputError(concat("--region-blend-margin must be > 0, got ", margin));
+  if (std::isnan(level) || level == INFINITY) {
+    throw InputError(concat("--region-blend-above must be a number, got ", level));
+  }
   count = std::clamp(count, 1, n);
   // The count + 1 best, by score then index (a strict order: ties go to the lower index).
   std::vector<int> order(n);
@@ -102,8 +104,14 @@ void blend_regions(const VecX& scores, int count, double margin, std::vector<int
   });
   const double next = scores[order[head - 1]];
   const double first = scores[order[0]];
+  const double margin = first - level;
   regions.clear();
   weights.clear();
+  if (!(margin > 0)) {
+    regions.push_back(order[0]);
+    weights.push_back(1.0);
+    return;
+  }
   double total = 0.0;
   for (int k = 0; k < count; ++k) {
     const double s = scores[order[k]];

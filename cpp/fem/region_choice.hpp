@@ -44,11 +44,13 @@ class RegionErrors {
 int choose_region(const VecX& scores, int current, double hysteresis);
 
 // The `count` best scored regions of a blend and their weights (summing to 1), best first.
-// Region k weighs min(s_next - s_k, margin - (s_k - s_best)): its weight falls to zero as its
-// score reaches that of the first region left out (s_next) or lies `margin` above the best,
-// so the weights are continuous in the scores; regions of zero weight are left out, and with
-// every score equal the `count` regions weigh the same. Infinite margin: s_next - s_k alone.
-void blend_regions(const VecX& scores, int count, double margin, std::vector<int>& regions,
+// Region k weighs min(s_next - s_k, m - (s_k - s_best)) with the margin m = s_best - level:
+// its weight falls to zero as its score reaches that of the first region left out (s_next)
+// or lies m above the best, so the weights are continuous in the scores, and where the best
+// score is at most `level` the best region alone is kept (one solve where it is predicted
+// good enough). Regions of zero weight are left out; with every score equal the `count`
+// regions weigh the same. level = -infinity: s_next - s_k alone.
+void blend_regions(const VecX& scores, int count, double level, std::vector<int>& regions,
                    std::vector<double>& weights);
 
 }  // namespace fem

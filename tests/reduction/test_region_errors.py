@@ -61,7 +61,7 @@ def test_the_core_prediction_is_the_weighted_mean_at_the_nearest_states():
         assert np.allclose(ind(x), expected, rtol=1e-13, atol=0)
         # The choice and the blend from the same prediction, in one core call each.
         assert ind.core.choose(x, -1, 0.0) == int(np.argmin(expected))
-        regions, weights = ind.core.blend(x, 3, np.inf)
+        regions, weights = ind.core.blend(x, 3, -np.inf)
         ref_regions, ref_weights = blend_weights(expected, 3)
         assert regions.tolist() == ref_regions.tolist()
         assert np.allclose(weights, ref_weights, rtol=1e-9)
@@ -212,28 +212,37 @@ def test_blend_weights_vanish_as_a_region_leaves_the_blend():
     assert regions.tolist() == [1] and np.allclose(w, [1.0])
 
 
-def test_a_blend_margin_leaves_out_a_region_clearly_worse_than_the_best():
+def test_a_blend_level_keeps_one_region_where_the_best_is_predicted_good():
     scores = np.array([0.010, 0.004, 0.012, 0.006])
-    # Region 3 is 0.002 above the best: in the blend with a margin of 0.003, weight
-    # min(0.010 - 0.006, 0.003 - 0.002) = 0.001 against min(0.006, 0.003) = 0.003 for region 1.
-    regions, w = blend_weights(scores, 2, margin=0.003)
+    # Level 0.001: margin 0.004 - 0.001 = 0.003; region 3 (0.002 above the best) weighs
+    # min(0.010 - 0.006, 0.003 - 0.002) = 0.001 against min(0.006, 0.003) for region 1.
+    regions, w = blend_weights(scores, 2, above=0.001)
     assert regions.tolist() == [1, 3] and np.allclose(w, [0.75, 0.25])
-    # Within 0.002 of the best it is left out: one region, one solve.
-    regions, w = blend_weights(scores, 2, margin=0.002)
+    # Level 0.002: margin 0.002, region 3 is left out: one region, one solve.
+    regions, w = blend_weights(scores, 2, above=0.002)
     assert regions.tolist() == [1] and np.allclose(w, [1.0])
-    # The weight goes to zero continuously as the second score leaves the margin.
-    second = [
-        blend_weights(np.array([0.010, 0.004, 0.012, s]), 2, 0.003)[1]
-        for s in np.linspace(0.0065, 0.0071, 61)
-    ]
-    w2 = np.array([w[1] if len(w) == 2 else 0.0 for w in second])
-    assert w2[0] > 0.1 and w2[-1] == 0.0 and np.max(np.abs(np.diff(w2))) < 0.01
-    # Equal scores: the regions weigh the same, whatever the margin.
-    regions, w = blend_weights(np.full(3, 0.01), 2, margin=1e-6)
+    # The best at or below the level: it alone, whatever the others.
+    assert blend_weights(scores, 2, above=0.004)[0].tolist() == [1]
+    assert blend_weights(scores, 2, above=0.05)[0].tolist() == [1]
+    # As the level rises to the best score, the second weight falls to zero (at the level
+    # 0.0039, where the margin reaches its 0.0001 gap), continuously and monotonically.
+    near = np.array([0.010, 0.004, 0.012, 0.0041])
+    levels = np.linspace(0.0, 0.0045, 91)
+    w2 = []
+    for level in levels:
+        regions, w = blend_weights(near, 2, level)
+        w2.append(w[1] if len(w) == 2 else 0.0)
+        m = 0.004 - level
+        first, second = min(0.006, m), min(0.0059, m - 0.0001)
+        expected = second / (first + second) if second > 0 else 0.0
+        assert np.isclose(w2[-1], expected, rtol=1e-12, atol=1e-12), level
+    assert w2[0] > 0.4 and np.all(np.diff(w2) <= 0) and w2[levels.searchsorted(0.0039)] == 0
+    # Equal scores above the level: the regions weigh the same.
+    regions, w = blend_weights(np.full(3, 0.01), 2, above=0.0)
     assert len(regions) == 2 and np.allclose(w, 0.5)
-    for bad in (0.0, -1.0, np.nan):
-        with pytest.raises(softservo.InputError, match="--region-blend-margin must be > 0"):
-            blend_weights(scores, 2, margin=bad)
+    for bad in (np.nan, np.inf):
+        with pytest.raises(softservo.InputError, match="--region-blend-above must be a number"):
+            blend_weights(scores, 2, above=bad)
 
 
 def test_a_blended_robot_reads_the_weighted_mean_of_its_regions(diamond_scene, error_set):
@@ -272,14 +281,14 @@ def test_a_blended_robot_reads_the_weighted_mean_of_its_regions(diamond_scene, e
     assert np.array_equal(robot.jacobian(), robot.current.jacobian())
     with pytest.raises(ValueError, match=r"--region-blend must lie in \[1, 3\]"):
         replace(error_set, blend=4)
-    with pytest.raises(ValueError, match="--region-blend-margin must be > 0, got 0"):
-        replace(error_set, blend=2, blend_margin=0.0)
+    with pytest.raises(ValueError, match="--region-blend-above must be a number, got nan"):
+        replace(error_set, blend=2, blend_above=np.nan)
 
 
-def test_a_blend_margin_solves_a_clear_command_in_one_region(diamond_scene, error_set):
-    # A margin below every gap between the best two predictions: one region per command,
-    # that of the unblended choice (hysteresis 0), with its readings.
-    local = replace(error_set, blend=2, hysteresis=0.0, blend_margin=1e-12)
+def test_a_blend_level_solves_a_well_predicted_command_in_one_region(diamond_scene, error_set):
+    # A level above every prediction: one region per command, that of the unblended choice
+    # (hysteresis 0), with its readings.
+    local = replace(error_set, blend=2, hysteresis=0.0, blend_above=1.0)
     robot = LocalReducedRobot(diamond_scene, local)
     single = LocalReducedRobot(diamond_scene, replace(error_set, hysteresis=0.0))
     for command in ([5e-3, 2e-3, 4e-3, 1e-3], [1e-3, 6e-3, 0.0, 3e-3]):
@@ -295,12 +304,13 @@ def test_the_cli_writes_the_blend(tmp_path, capsys):
     args += ["--regions", "2", "--region-samples", "4", "--quiet", "--region-choice", "error"]
     assert cli_main([*args, "--region-blend", "2"]) == 0
     assert "2 regions blended" in capsys.readouterr().out
-    assert load_local(out).blend == 2 and load_local(out).blend_margin == np.inf
-    assert cli_main([*args, "--region-blend", "2", "--region-blend-margin", "0.004"]) == 0
-    assert "2 regions blended within 0.004 of the best" in " ".join(capsys.readouterr().out.split())
-    assert load_local(out).blend_margin == 0.004
+    assert load_local(out).blend == 2 and load_local(out).blend_above == -np.inf
+    assert cli_main([*args, "--region-blend", "2", "--region-blend-above", "0.008"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "2 regions blended where the best scores above 0.008" in text
+    assert load_local(out).blend_above == 0.008
     with pytest.raises(SystemExit):
-        cli_main([*args, "--region-blend-margin", "0"])
-    assert "--region-blend-margin" in capsys.readouterr().err
+        cli_main([*args, "--region-blend-above", "-1"])
+    assert "--region-blend-above" in capsys.readouterr().err
     assert cli_main([*args, "--region-blend", "3"]) != 0
     assert "--region-blend must lie in [1, 2], got 3" in capsys.readouterr().err

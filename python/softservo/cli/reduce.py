@@ -171,13 +171,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "1: one region, B times the step's cost)",
     )
     parser.add_argument(
-        "--region-blend-margin",
-        type=positive_float,
-        default=math.inf,
-        metavar="M",
-        help="with --region-blend: a region joins the blend only while its score (with "
-        "--region-choice error its predicted relative J error) is within M of the best's, so a "
-        "command with one clearly best region takes one solve (default: no margin)",
+        "--region-blend-above",
+        type=non_negative_float,
+        default=-math.inf,
+        metavar="L",
+        help="with --region-blend: blend only where the best region's score (with "
+        "--region-choice error its predicted relative J error, e.g. 0.008) is above L, the "
+        "others joining while within (score - L) of it; below L one region, one solve "
+        "(default: always blend)",
     )
     parser.add_argument(
         "--hysteresis",
@@ -249,7 +250,7 @@ def main(args: argparse.Namespace) -> int:
             choice=args.region_choice,
             neighbours=args.region_neighbours,
             blend=args.region_blend,
-            blend_margin=args.region_blend_margin,
+            blend_above=args.region_blend_above,
             error_samples=args.region_error_samples,
             error_faces=args.region_error_faces,
         )
@@ -346,8 +347,8 @@ def print_local(local: LocalBasis, out: Path, scene: str, as_json: bool) -> int:
         choice += f" (from the {local.neighbours} nearest samples)"
     if local.blend > 1:
         choice += f", {local.blend} regions blended"
-        if not math.isinf(local.blend_margin):
-            choice += f" within {local.blend_margin:g} of the best"
+        if not math.isinf(local.blend_above):
+            choice += f" where the best scores above {local.blend_above:g}"
     Console().print(
         f"region choice: {choice}, hysteresis {local.hysteresis:g}; regions' J error at "
         f"{info['error_states']} states: median {100 * info['error_table_median']:.2f}%",

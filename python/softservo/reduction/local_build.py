@@ -73,9 +73,9 @@ class LocalOptions:
     #: Regions a displacement command is solved in online, the readings blended
     #: (`local_robot`); 1: the one chosen region.
     blend: int = 1
-    #: A region joins the blend only while its score is within this of the best's
-    #: (`regions.blend_weights`); infinite: the `blend` best always.
-    blend_margin: float = math.inf
+    #: Where the best region's score is at most this, it alone solves a command
+    #: (`regions.blend_weights`); -infinity: the `blend` best always.
+    blend_above: float = -math.inf
     #: More full-model states for the error table only (not for the bases): the sampling of
     #: `error_samples` commands, `error_faces` of them on faces (the training sampling's seed
     #: and corners); 0: the training samples only.
@@ -109,8 +109,8 @@ class LocalOptions:
             )
         if not 1 <= self.blend <= self.regions:
             raise ValueError(f"--region-blend must lie in [1, {self.regions}], got {self.blend}")
-        if not self.blend_margin > 0:
-            raise ValueError(f"--region-blend-margin must be > 0, got {self.blend_margin}")
+        if math.isnan(self.blend_above) or self.blend_above == math.inf:
+            raise ValueError(f"--region-blend-above must be a number, got {self.blend_above}")
         if self.neighbours < 1:
             raise ValueError(f"--region-neighbours must be >= 1, got {self.neighbours}")
 
@@ -263,7 +263,7 @@ def build_local(
         error_table=errors,
         neighbours=local.neighbours,
         blend=local.blend,
-        blend_margin=local.blend_margin,
+        blend_above=local.blend_above,
     )
 
 

@@ -63,9 +63,10 @@ class LocalBasis:
     neighbours: int = DEFAULT_NEIGHBOURS
     #: Regions a command is solved in and blended (`regions.blend_weights`); 1: one region.
     blend: int = 1
-    #: A region joins the blend only while its score is within this of the best's
-    #: (`regions.blend_weights`; infinite: the `blend` best always).
-    blend_margin: float = math.inf
+    #: Where the best region's score is at most this, it alone solves the command; above it a
+    #: region joins the blend while its score is within s_best - blend_above of the best's
+    #: (`regions.blend_weights`; -infinity: the `blend` best always).
+    blend_above: float = -math.inf
 
     def __post_init__(self) -> None:
         if len(self.parts) != len(self.centres) or not self.parts:
@@ -80,8 +81,8 @@ class LocalBasis:
             raise ValueError(f"{len(self.members)} member sets for {len(self.parts)} regions")
         if not 1 <= self.blend <= len(self.parts):
             raise ValueError(f"--region-blend must lie in [1, {len(self.parts)}], got {self.blend}")
-        if not self.blend_margin > 0:
-            raise ValueError(f"--region-blend-margin must be > 0, got {self.blend_margin}")
+        if math.isnan(self.blend_above) or self.blend_above == math.inf:
+            raise ValueError(f"--region-blend-above must be a number, got {self.blend_above}")
         self._samples = SampleDistance(self.members, self.scale)
         self._errors: ErrorIndicator | None = None
         if self.error_table is not None and self.error_commands is not None:
@@ -118,9 +119,9 @@ class LocalBasis:
         """The `blend` best regions for `command` by `choice`, and their weights (no hysteresis)."""
         if self.choice == "error" and self._errors is not None:
             x = np.asarray(command, dtype=np.float64)
-            return self._errors.core.blend(x, self.blend, self.blend_margin)
+            return self._errors.core.blend(x, self.blend, self.blend_above)
         scores = region_distances(command, self.centres, self.scale, self._score())
-        return blend_weights(scores, self.blend, self.blend_margin)
+        return blend_weights(scores, self.blend, self.blend_above)
 
     def _score(self) -> Score | None:
         """The choice's score (None: the distance to the centres)."""
@@ -129,8 +130,8 @@ class LocalBasis:
     def save(self, path: str | Path) -> Path:
         """Write the file (``.npz`` appended if missing)."""
         path = npz_path(path)
-        # JSON has no infinity: None is "no margin".
-        margin = None if math.isinf(self.blend_margin) else self.blend_margin
+        # JSON has no infinity: None is "always blend".
+        above = None if math.isinf(self.blend_above) else self.blend_above
         arrays: dict[str, np.ndarray] = {
             "format": np.array(LOCAL_FORMAT),
             "meta": np.array(
@@ -141,7 +142,7 @@ class LocalBasis:
                         "choice": self.choice,
                         "neighbours": self.neighbours,
                         "blend": self.blend,
-                        "blend_margin": margin,
+                        "blend_above": above,
                         **self.info,
                     }
                 )
@@ -184,7 +185,7 @@ def local_from_arrays(arrays: dict[str, np.ndarray], path: Path) -> LocalBasis:
         choice = str(meta.pop("choice", "centre"))
         neighbours = int(meta.pop("neighbours", DEFAULT_NEIGHBOURS))
         blend = int(meta.pop("blend", 1))
-        margin = meta.pop("blend_margin", None)
+        above = meta.pop("blend_above", None)
         parts = []
         for k in range(n):
             prefix = f"r{k}_"
@@ -208,7 +209,7 @@ def local_from_arrays(arrays: dict[str, np.ndarray], path: Path) -> LocalBasis:
             error_table=arrays.get("error_table"),
             neighbours=neighbours,
             blend=blend,
-            blend_margin=math.inf if margin is None else float(margin),
+            blend_above=-math.inf if above is None else float(above),
         )
     except (KeyError, TypeError, ValueError) as err:
         raise SceneError(f"{path}: incomplete set of local reduced bases ({err})") from None

@@ -165,22 +165,23 @@ def choose_region(
 
 
 def blend_weights(
-    scores: np.ndarray, count: int, margin: float = math.inf
+    scores: np.ndarray, count: int, above: float = -math.inf
 ) -> tuple[np.ndarray, np.ndarray]:
     """The `count` best scored regions and their weights (summing to 1), for a blend.
 
-    Region k of the `count` best weighs min(s_next - s_k, margin - (s_k - s_best)), s_next the
-    score of the first region left out: a region's weight falls to zero as its score reaches
-    s_next or lies `margin` above the best one's, so the blend changes continuously with the
-    command when the set of regions changes (equal weights where all the scores are equal),
-    and with a finite margin a command whose best region is clearly best is solved in it
-    alone. Regions of zero weight are left out; the best comes first. (In the core,
-    `softservo._fem.blend_weights`: it runs every model step.)
+    Region k of the `count` best weighs min(s_next - s_k, m - (s_k - s_best)), s_next the
+    score of the first region left out and m = s_best - `above`: a region's weight falls to
+    zero as its score reaches s_next or lies m above the best one's, so the blend changes
+    continuously with the command when the set of regions changes (equal weights where all
+    the scores are equal), and where the best score is at most `above` (a region predicted
+    good enough) the best region alone is kept: one solve. Regions of zero weight are left
+    out; the best comes first. (In the core, `softservo._fem.blend_weights`: it runs every
+    model step.)
 
     >>> regions, weights = blend_weights(np.array([0.010, 0.004, 0.012, 0.006]), 2)
     >>> regions.tolist(), weights.round(3).tolist()
     ([1, 3], [0.6, 0.4])
-    >>> blend_weights(np.array([0.010, 0.004, 0.012, 0.006]), 2, margin=0.001)[0].tolist()
+    >>> blend_weights(np.array([0.010, 0.004, 0.012, 0.006]), 2, above=0.004)[0].tolist()
     [1]
     """
-    return _fem.blend_weights(np.asarray(scores, dtype=np.float64), int(count), float(margin))
+    return _fem.blend_weights(np.asarray(scores, dtype=np.float64), int(count), float(above))
