@@ -46,7 +46,7 @@ OPTIONS = ReduceOptions(samples=SAMPLES, modes=MODES, check_compliance=False)
 @pytest.fixture(scope="module")
 def local_file(diamond_scene, sampled, tmp_path_factory) -> Path:
     robot, snap = sampled
-    local = build_local(diamond_scene, robot, snap, OPTIONS, LocalOptions(regions=REGIONS))
+    local = build_local(diamond_scene, robot, snap, OPTIONS, LocalOptions(regions=REGIONS, blend=1))
     return local.save(tmp_path_factory.mktemp("local") / "local.npz")
 
 

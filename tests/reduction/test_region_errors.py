@@ -13,6 +13,8 @@ import softservo
 from softservo.cli import main as cli_main
 from softservo.reduction import ReduceOptions
 from softservo.reduction.local_build import (
+    DEFAULT_ERROR_BLEND,
+    DEFAULT_ERROR_BLEND_ABOVE,
     DEFAULT_ERROR_HYSTERESIS,
     DEFAULT_HYSTERESIS,
     LocalOptions,
@@ -175,9 +177,15 @@ def test_the_cli_builds_the_error_choice(tmp_path, capsys):
     local = load_local(out)
     assert local.choice == "error" and local.neighbours == 3
     assert local.hysteresis == DEFAULT_ERROR_HYSTERESIS and local.error_table.shape == (2, 8)
+    # The error choice blends the two best where the best is predicted above the default level.
+    assert local.blend == DEFAULT_ERROR_BLEND == 2
+    assert local.blend_above == DEFAULT_ERROR_BLEND_ABOVE
     assert cli_main([*args, "--hysteresis", "0.01"]) == 0
     table = " ".join(capsys.readouterr().out.split())  # rich wraps long lines
-    assert "region choice: error (from the 3 nearest samples), hysteresis 0.01" in table
+    assert (
+        "region choice: error (from the 3 nearest samples), 2 regions blended where the best "
+        f"scores above {DEFAULT_ERROR_BLEND_ABOVE:g}, hysteresis 0.01"
+    ) in table
     assert load_local(out).hysteresis == 0.01
     # More states for the table only: the bases are the same, the table has 8 + 6 columns.
     assert cli_main([*args, "--region-error-samples", "6", "--region-error-faces", "2"]) == 0
@@ -246,7 +254,7 @@ def test_a_blend_level_keeps_one_region_where_the_best_is_predicted_good():
 
 
 def test_a_blended_robot_reads_the_weighted_mean_of_its_regions(diamond_scene, error_set):
-    local = replace(error_set, blend=2, hysteresis=0.0)
+    local = replace(error_set, blend=2, hysteresis=0.0, blend_above=-np.inf)
     robot = LocalReducedRobot(diamond_scene, local)
     command = np.array([5e-3, 2e-3, 4e-3, 1e-3])
     regions, weights = local.blend_of(command)
@@ -302,7 +310,10 @@ def test_the_cli_writes_the_blend(tmp_path, capsys):
     out = tmp_path / "local.npz"
     args = ["reduce", "diamond", "--out", str(out), "--samples", "8", "--modes", "6"]
     args += ["--regions", "2", "--region-samples", "4", "--quiet", "--region-choice", "error"]
-    assert cli_main([*args, "--region-blend", "2"]) == 0
+    assert cli_main([*args, "--region-blend", "1"]) == 0
+    assert "blended" not in capsys.readouterr().out
+    assert load_local(out).blend == 1
+    assert cli_main([*args, "--region-choice", "centre", "--region-blend", "2"]) == 0
     assert "2 regions blended" in capsys.readouterr().out
     assert load_local(out).blend == 2 and load_local(out).blend_above == -np.inf
     assert cli_main([*args, "--region-blend", "2", "--region-blend-above", "0.008"]) == 0

@@ -33,6 +33,8 @@ from softservo.reduction.build import (
     reduce_scene,
 )
 from softservo.reduction.local_build import (
+    DEFAULT_ERROR_BLEND,
+    DEFAULT_ERROR_BLEND_ABOVE,
     DEFAULT_ERROR_HYSTERESIS,
     DEFAULT_HYSTERESIS,
     LocalOptions,
@@ -164,21 +166,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--region-blend",
         type=positive_int,
-        default=1,
+        default=None,
         metavar="B",
         help="with --regions: solve each displacement command in the B best regions of "
-        "--region-choice and blend their readings, weights continuous in the command (default "
-        "1: one region, B times the step's cost)",
+        "--region-choice and blend their readings, weights continuous in the command (B "
+        "times the step's cost where they blend; default "
+        f"{DEFAULT_ERROR_BLEND} with --region-choice error, else 1: one region)",
     )
     parser.add_argument(
         "--region-blend-above",
         type=non_negative_float,
-        default=-math.inf,
+        default=None,
         metavar="L",
         help="with --region-blend: blend only where the best region's score (with "
-        "--region-choice error its predicted relative J error, e.g. 0.008) is above L, the "
-        "others joining while within (score - L) of it; below L one region, one solve "
-        "(default: always blend)",
+        "--region-choice error its predicted relative J error) is above L, the others joining "
+        "while within (score - L) of it; below L one region, one solve (default "
+        f"{DEFAULT_ERROR_BLEND_ABOVE} with --region-choice error, else always blend)",
     )
     parser.add_argument(
         "--hysteresis",

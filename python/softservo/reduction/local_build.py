@@ -43,6 +43,11 @@ from softservo.scene import Scene
 DEFAULT_HYSTERESIS = 0.05
 #: Default hysteresis of the ``error`` choice (relative J error: 0.2 points).
 DEFAULT_ERROR_HYSTERESIS = 0.002
+#: The ``error`` choice's default blend: the two best regions where the best one's predicted J
+#: error is above 0.8% (one solve elsewhere). On SOFA's 34k Diamond it kept J within 1.74% on
+#: five held-out sets at 1.06-1.13 solves a command (docs/reduction.md, "a blend where needed").
+DEFAULT_ERROR_BLEND = 2
+DEFAULT_ERROR_BLEND_ABOVE = 0.008
 #: Default training samples per region, as a multiple of samples / regions (overlap).
 DEFAULT_OVERLAP = 2.0
 
@@ -71,11 +76,13 @@ class LocalOptions:
     #: Samples the ``error`` choice weighs (`region_errors.ErrorIndicator`).
     neighbours: int = DEFAULT_NEIGHBOURS
     #: Regions a displacement command is solved in online, the readings blended
-    #: (`local_robot`); 1: the one chosen region.
-    blend: int = 1
+    #: (`local_robot`); 1: the one chosen region; None: DEFAULT_ERROR_BLEND with the ``error``
+    #: choice (at most `regions`), else 1.
+    blend: int | None = None
     #: Where the best region's score is at most this, it alone solves a command
-    #: (`regions.blend_weights`); -infinity: the `blend` best always.
-    blend_above: float = -math.inf
+    #: (`regions.blend_weights`); -infinity: the `blend` best always; None:
+    #: DEFAULT_ERROR_BLEND_ABOVE with the ``error`` choice, else -infinity.
+    blend_above: float | None = None
     #: More full-model states for the error table only (not for the bases): the sampling of
     #: `error_samples` commands, `error_faces` of them on faces (the training sampling's seed
     #: and corners); 0: the training samples only.
@@ -107,9 +114,9 @@ class LocalOptions:
                 f"--region-error-faces {self.error_faces} is more than --region-error-samples "
                 f"{self.error_samples}"
             )
-        if not 1 <= self.blend <= self.regions:
+        if not 1 <= self.blend_value <= self.regions:
             raise ValueError(f"--region-blend must lie in [1, {self.regions}], got {self.blend}")
-        if math.isnan(self.blend_above) or self.blend_above == math.inf:
+        if math.isnan(self.blend_above_value) or self.blend_above_value == math.inf:
             raise ValueError(f"--region-blend-above must be a number, got {self.blend_above}")
         if self.neighbours < 1:
             raise ValueError(f"--region-neighbours must be >= 1, got {self.neighbours}")
@@ -120,6 +127,20 @@ class LocalOptions:
         if self.hysteresis is not None:
             return float(self.hysteresis)
         return DEFAULT_ERROR_HYSTERESIS if self.choice == "error" else DEFAULT_HYSTERESIS
+
+    @property
+    def blend_value(self) -> int:
+        """The regions blended, or the default of the choice."""
+        if self.blend is not None:
+            return int(self.blend)
+        return min(DEFAULT_ERROR_BLEND, self.regions) if self.choice == "error" else 1
+
+    @property
+    def blend_above_value(self) -> float:
+        """The blend's level, or the default of the choice."""
+        if self.blend_above is not None:
+            return float(self.blend_above)
+        return DEFAULT_ERROR_BLEND_ABOVE if self.choice == "error" else -math.inf
 
     def samples_per_region(self, samples: int) -> int:
         """Training samples per region for `samples` in all."""
@@ -262,8 +283,8 @@ def build_local(
         error_commands=table_states.commands,
         error_table=errors,
         neighbours=local.neighbours,
-        blend=local.blend,
-        blend_above=local.blend_above,
+        blend=local.blend_value,
+        blend_above=local.blend_above_value,
     )
 
 
