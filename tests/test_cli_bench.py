@@ -354,3 +354,25 @@ def _one_line_error(capsys, argv, reason):
     lines = captured.err.strip().splitlines()
     assert len(lines) == 1, captured.err
     assert lines[0].startswith("softservo bench: error: ") and reason in lines[0], captured.err
+
+
+def test_a_set_of_local_bases_reports_the_whole_build(tmp_path):
+    # The offline row of a set: every region's modes and elements, its samples with the
+    # table's extra states, and the arrays of every region (not the current one's alone).
+    from softservo.cli.bench_reduced_load import ReducedSource, load_reduced_model, online_bytes
+    from softservo.cli.bench_reduced_table import _table
+    from softservo.reduction.local_file import load_local
+
+    out = tmp_path / "local.npz"
+    args = ["reduce", "diamond", "--out", str(out), "--samples", "8", "--modes", "6", "--quiet"]
+    args += ["--regions", "2", "--region-samples", "4", "--region-error-samples", "4"]
+    assert main(args) == 0
+    loaded = load_reduced_model(softservo.find_scene("diamond"), ReducedSource(file=out))
+    off, local = loaded.offline, load_local(out)
+    elements = sorted(len(p.elements) for p in local.parts)
+    span = str(elements[0]) if elements[0] == elements[1] else f"{elements[0]}-{elements[1]}"
+    assert off["modes"] == "2 x 6" and off["ecsw_elements"] == span
+    assert off["samples"] == 8 and off["table_states"] == 12 and _table(off) == " + 4 table"
+    assert 0 < off["sample_seconds"] <= off["reduce_seconds"]
+    every = sum(online_bytes(p) for p in local.parts)
+    assert loaded.memory["online_mb"] * 1e6 == every > online_bytes(loaded.robot.basis)

@@ -111,22 +111,43 @@ def load_reduced_model(
             "reduce_cpu_s": time.process_time() - c0,
         }
     basis = robot.basis
-    info = basis.info
+    local = getattr(robot, "local", None)
+    if local is None:
+        info = basis.info
+        offline.update(modes=basis.modes, ecsw_elements=robot.n_sampled_elements)
+        online = online_bytes(basis)
+    else:
+        # A set of local bases: the whole build's cost and every region's sizes (the robot's
+        # basis is only the current region's).
+        info = local.info
+        modes = [p.modes for p in local.parts]
+        elements = [len(p.elements) for p in local.parts]
+        offline.update(
+            modes=f"{local.regions} x {_span(modes)}",
+            ecsw_elements=_span(elements),
+            table_states=info.get("error_states"),
+            table_sample_seconds=info.get("error_sample_seconds"),
+        )
+        online = sum(online_bytes(p) for p in local.parts)
     offline.update(
         samples=info.get("samples"),
         samples_failed=info.get("samples_failed"),
         sample_seconds=info.get("sample_seconds"),
         reduce_seconds=info.get("reduce_seconds"),
-        modes=basis.modes,
-        ecsw_elements=robot.n_sampled_elements,
         ecsw_tol=info.get("ecsw_tol"),
         recorded=[k for k in ("samples", "reduce_seconds") if k in info],
     )
     memory = {
-        "online_mb": online_bytes(basis) / 1e6,
+        "online_mb": online / 1e6,
         "reconstruction_mb": basis.basis.nbytes / 1e6,
     }
     return LoadedReduced(robot, offline, memory)
+
+
+def _span(values: list[int]) -> str:
+    """'a' or 'a-b': the range of per-region sizes."""
+    lo, hi = min(values), max(values)
+    return str(lo) if lo == hi else f"{lo}-{hi}"
 
 
 def full_memory(robot: softservo.Robot) -> dict[str, Any]:

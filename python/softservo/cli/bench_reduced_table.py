@@ -14,6 +14,12 @@ from rich.markup import escape
 from rich.table import Table
 
 
+def _table(off: dict) -> str:
+    """' + N table': the states a set of local bases solved for its error table only."""
+    extra = (off.get("table_states") or 0) - (off.get("samples") or 0)
+    return f" + {extra} table" if extra > 0 else ""
+
+
 def _num(value: float | None, fmt: str, scale: float = 1.0, unit: str = "") -> str:
     return "" if value is None else f"{scale * value:{fmt}}{unit}"
 
@@ -149,7 +155,7 @@ def _print_cost(items: list[tuple[str, dict[str, Any]]], console: Console) -> No
             "built in this run" if off["file"] is None else f"file ({off['file_mb']:.1f} MB)",
             "not recorded"
             if off.get("samples") is None
-            else f"{off['samples']} ({'?' if failed is None else failed})",
+            else f"{off['samples']} ({'?' if failed is None else failed})" + _table(off),
             f"{off['modes']} / {off['ecsw_elements']}",
             _num(off.get("sample_seconds"), ".1f"),
             _num(off.get("reduce_seconds"), ".1f"),
