@@ -375,4 +375,5 @@ def test_a_set_of_local_bases_reports_the_whole_build(tmp_path):
     assert off["samples"] == 8 and off["table_states"] == 12 and _table(off) == " + 4 table"
     assert 0 < off["sample_seconds"] <= off["reduce_seconds"]
     every = sum(online_bytes(p) for p in local.parts)
-    assert loaded.memory["online_mb"] * 1e6 == every > online_bytes(loaded.robot.basis)
+    assert loaded.memory["online_mb"] * 1e6 == pytest.approx(every)
+    assert every > online_bytes(loaded.robot.basis)
