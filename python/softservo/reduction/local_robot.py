@@ -7,8 +7,9 @@ coordinates are in different bases), so the first solve after a switch takes a f
 Newton iterations; every reading is the current region's. With ``blend`` B > 1 a displacement
 command is solved in the B best regions and the readings (effector, cables, node positions,
 Waa and Wea; J = Wea Waa⁻¹ of the blend) are their weighted mean (`regions.blend_weights`:
-weights continuous in the command, so no hysteresis). Controllers and the predictor use it
-unchanged.
+weights continuous in the command, so no hysteresis); where the best region's score is at most
+``blend_above`` (predicted accurate enough) it alone solves the command, one solve instead of
+B. Controllers and the predictor use it unchanged.
 """
 
 from __future__ import annotations
