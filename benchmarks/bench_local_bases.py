@@ -56,6 +56,7 @@ from softservo.reduction.local_build import (
 )
 from softservo.reduction.local_file import load_local
 from softservo.reduction.local_robot import LocalReducedRobot
+from softservo.reduction.region_errors import blend_level
 from softservo.reduction.snapshot_file import load_snapshots, sampled_snapshots
 
 #: Sampling per mesh, as docs/reduction.md sampled them: 34k 40 with corners + 16 on faces, 70k
@@ -168,8 +169,8 @@ def parse_variant(text: str) -> dict[str, Any]:
     (``--hysteresis``; default the file's, or for ``error`` on a file of another choice
     DEFAULT_ERROR_HYSTERESIS), N the samples the ``error`` choice weighs
     (``--region-neighbours``; default the file's), B the regions blended
-    (``--region-blend``; default the file's), G its level (``--region-blend-above``);
-    an empty H, N or B keeps the file's. The choice does not
+    (``--region-blend``; default the file's), G its level (``--region-blend-above``, or
+    auto: `region_errors.blend_level`); an empty H, N or B keeps the file's. The choice does not
     change the build: variants that differ only in it share one model file, and evaluate
     runs each with its own choice.
     """
@@ -189,7 +190,7 @@ def parse_variant(text: str) -> dict[str, Any]:
     v["hysteresis"] = float(hysteresis) if hysteresis else None
     v["neighbours"] = int(neighbours) if neighbours else None
     v["blend"] = int(blend) if blend else None
-    v["above"] = float(above) if above else None
+    v["above"] = above if above == "auto" else (float(above) if above else None)
     return v
 
 
@@ -403,8 +404,11 @@ def cmd_evaluate(key: str, args: argparse.Namespace) -> None:
                 local = replace(local, neighbours=v["neighbours"])
             if v["blend"] is not None:
                 local = replace(local, blend=v["blend"])
-            if v["above"] is not None:
-                local = replace(local, blend_above=v["above"])
+            if v["above"] == "auto":
+                local = replace(local, blend_above=blend_level(local.error_indicator))
+                print(f"{text}: blend level {local.blend_above:.4f}", flush=True)
+            elif v["above"] is not None:
+                local = replace(local, blend_above=float(v["above"]))
             robot.local = local
         results_choice = getattr(getattr(robot, "local", None), "choice", None)
         robot.state.rtol = RTOL

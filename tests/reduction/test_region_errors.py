@@ -14,7 +14,6 @@ from softservo.cli import main as cli_main
 from softservo.reduction import ReduceOptions
 from softservo.reduction.local_build import (
     DEFAULT_ERROR_BLEND,
-    DEFAULT_ERROR_BLEND_ABOVE,
     DEFAULT_ERROR_HYSTERESIS,
     DEFAULT_HYSTERESIS,
     LocalOptions,
@@ -22,7 +21,12 @@ from softservo.reduction.local_build import (
 )
 from softservo.reduction.local_file import load_local
 from softservo.reduction.local_robot import LocalReducedRobot
-from softservo.reduction.region_errors import ErrorIndicator, neighbour_order
+from softservo.reduction.region_errors import (
+    BLEND_LEVEL_FLOOR,
+    ErrorIndicator,
+    blend_level,
+    neighbour_order,
+)
 from softservo.reduction.regions import blend_weights, choose_region, region_distances
 from softservo.reduction.robot import ReducedRobot
 from softservo.reduction.sampling import sample_workspace, workspace_commands
@@ -179,12 +183,12 @@ def test_the_cli_builds_the_error_choice(tmp_path, capsys):
     assert local.hysteresis == DEFAULT_ERROR_HYSTERESIS and local.error_table.shape == (2, 8)
     # The error choice blends the two best where the best is predicted above the default level.
     assert local.blend == DEFAULT_ERROR_BLEND == 2
-    assert local.blend_above == DEFAULT_ERROR_BLEND_ABOVE
+    assert local.blend_above == blend_level(local.error_indicator) >= BLEND_LEVEL_FLOOR
     assert cli_main([*args, "--hysteresis", "0.01"]) == 0
     table = " ".join(capsys.readouterr().out.split())  # rich wraps long lines
     assert (
         "region choice: error (from the 3 nearest samples), 2 regions blended where the best "
-        f"scores above {DEFAULT_ERROR_BLEND_ABOVE:g}, hysteresis 0.01"
+        f"scores above {local.blend_above:.3g}, hysteresis 0.01"
     ) in table
     assert load_local(out).hysteresis == 0.01
     # More states for the table only: the bases are the same, the table has 8 + 6 columns.
@@ -251,6 +255,20 @@ def test_a_blend_level_keeps_one_region_where_the_best_is_predicted_good():
     for bad in (np.nan, np.inf):
         with pytest.raises(softservo.InputError, match="--region-blend-above must be a number"):
             blend_weights(scores, 2, above=bad)
+
+
+def test_the_blend_level_leaves_the_given_fraction_of_the_box_above_it():
+    # One region whose error grows linearly across a 1-D box (0 to 2%), another at 3%: the best
+    # predicted error is the first's, uniform over the box, so its 85th percentile is ~1.7%.
+    scale = np.array([0.01])
+    commands = np.linspace(0.0, 0.01, 11)[:, None]
+    table = np.vstack([np.linspace(0.0, 0.02, 11), np.full(11, 0.03)])
+    ind = ErrorIndicator(commands, table, scale, neighbours=2)
+    assert blend_level(ind, fraction=0.15, floor=0.0) == pytest.approx(0.017, abs=2e-4)
+    assert blend_level(ind, fraction=0.5, floor=0.0) == pytest.approx(0.010, abs=2e-4)
+    assert blend_level(ind, fraction=0.15, floor=0.018) == 0.018  # the floor
+    with pytest.raises(ValueError, match=r"must lie in \(0, 1\), got 1.5"):
+        blend_level(ind, fraction=1.5)
 
 
 def test_a_blended_robot_reads_the_weighted_mean_of_its_regions(diamond_scene, error_set):

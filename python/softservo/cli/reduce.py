@@ -34,14 +34,17 @@ from softservo.reduction.build import (
 )
 from softservo.reduction.local_build import (
     DEFAULT_ERROR_BLEND,
-    DEFAULT_ERROR_BLEND_ABOVE,
     DEFAULT_ERROR_HYSTERESIS,
     DEFAULT_HYSTERESIS,
     LocalOptions,
     reduce_scene_local,
 )
 from softservo.reduction.local_file import LocalBasis
-from softservo.reduction.region_errors import DEFAULT_NEIGHBOURS
+from softservo.reduction.region_errors import (
+    BLEND_FRACTION,
+    BLEND_LEVEL_FLOOR,
+    DEFAULT_NEIGHBOURS,
+)
 from softservo.reduction.regions import CHOICES
 
 
@@ -180,8 +183,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="L",
         help="with --region-blend: blend only where the best region's score (with "
         "--region-choice error its predicted relative J error) is above L, the others joining "
-        "while within (score - L) of it; below L one region, one solve (default "
-        f"{DEFAULT_ERROR_BLEND_ABOVE} with --region-choice error, else always blend)",
+        "while within (score - L) of it; below L one region, one solve (default with "
+        f"--region-choice error: the level {100 * BLEND_FRACTION:g}%% of the command box is "
+        f"predicted above, at least {BLEND_LEVEL_FLOOR:g}; else always blend)",
     )
     parser.add_argument(
         "--hysteresis",
@@ -351,7 +355,7 @@ def print_local(local: LocalBasis, out: Path, scene: str, as_json: bool) -> int:
     if local.blend > 1:
         choice += f", {local.blend} regions blended"
         if not math.isinf(local.blend_above):
-            choice += f" where the best scores above {local.blend_above:g}"
+            choice += f" where the best scores above {local.blend_above:.3g}"
     Console().print(
         f"region choice: {choice}, hysteresis {local.hysteresis:g}; regions' J error at "
         f"{info['error_states']} states: median {100 * info['error_table_median']:.2f}%",

@@ -28,7 +28,9 @@ from softservo.reduction.build import (
 )
 from softservo.reduction.local_file import LocalBasis
 from softservo.reduction.region_errors import (
+    BLEND_FRACTION,
     DEFAULT_NEIGHBOURS,
+    blend_level,
     region_error_table,
     sample_jacobians,
 )
@@ -44,10 +46,11 @@ DEFAULT_HYSTERESIS = 0.05
 #: Default hysteresis of the ``error`` choice (relative J error: 0.2 points).
 DEFAULT_ERROR_HYSTERESIS = 0.002
 #: The ``error`` choice's default blend: the two best regions where the best one's predicted J
-#: error is above 0.8% (one solve elsewhere). On SOFA's 34k Diamond it kept J within 1.74% on
-#: five held-out sets at 1.06-1.13 solves a command (docs/reduction.md, "a blend where needed").
+#: error is above the set's level (`region_errors.blend_level`: 15% of the box above it, at
+#: least 0.8%), one solve elsewhere. On SOFA's 34k and 70k Diamonds it kept J within 1.74% and
+#: 1.86% on five and three held-out sets at 1.06-1.13 solves a command (docs/reduction.md,
+#: "a denser table and a blend where needed").
 DEFAULT_ERROR_BLEND = 2
-DEFAULT_ERROR_BLEND_ABOVE = 0.008
 #: Default training samples per region, as a multiple of samples / regions (overlap).
 DEFAULT_OVERLAP = 2.0
 
@@ -80,8 +83,8 @@ class LocalOptions:
     #: choice (at most `regions`), else 1.
     blend: int | None = None
     #: Where the best region's score is at most this, it alone solves a command
-    #: (`regions.blend_weights`); -infinity: the `blend` best always; None:
-    #: DEFAULT_ERROR_BLEND_ABOVE with the ``error`` choice, else -infinity.
+    #: (`regions.blend_weights`); -infinity: the `blend` best always; None: with the ``error``
+    #: choice the set's own level (`region_errors.blend_level`), else -infinity.
     blend_above: float | None = None
     #: More full-model states for the error table only (not for the bases): the sampling of
     #: `error_samples` commands, `error_faces` of them on faces (the training sampling's seed
@@ -116,7 +119,9 @@ class LocalOptions:
             )
         if not 1 <= self.blend_value <= self.regions:
             raise ValueError(f"--region-blend must lie in [1, {self.regions}], got {self.blend}")
-        if math.isnan(self.blend_above_value) or self.blend_above_value == math.inf:
+        if self.blend_above is not None and (
+            math.isnan(self.blend_above) or self.blend_above == math.inf
+        ):
             raise ValueError(f"--region-blend-above must be a number, got {self.blend_above}")
         if self.neighbours < 1:
             raise ValueError(f"--region-neighbours must be >= 1, got {self.neighbours}")
@@ -134,13 +139,6 @@ class LocalOptions:
         if self.blend is not None:
             return int(self.blend)
         return min(DEFAULT_ERROR_BLEND, self.regions) if self.choice == "error" else 1
-
-    @property
-    def blend_above_value(self) -> float:
-        """The blend's level, or the default of the choice."""
-        if self.blend_above is not None:
-            return float(self.blend_above)
-        return DEFAULT_ERROR_BLEND_ABOVE if self.choice == "error" else -math.inf
 
     def samples_per_region(self, samples: int) -> int:
         """Training samples per region for `samples` in all."""
@@ -272,7 +270,7 @@ def build_local(
         "build_seconds": float(time.perf_counter() - t0),
         "reduce_seconds": float(sample_seconds + time.perf_counter() - t0),
     }
-    return LocalBasis(
+    out = LocalBasis(
         parts,
         centres,
         scale,
@@ -284,8 +282,13 @@ def build_local(
         error_table=errors,
         neighbours=local.neighbours,
         blend=local.blend_value,
-        blend_above=local.blend_above_value,
+        blend_above=-math.inf if local.blend_above is None else local.blend_above,
     )
+    if local.blend_above is None and local.choice == "error" and out.error_indicator is not None:
+        # The set's own level: where its regions are predicted least accurate.
+        out = replace(out, blend_above=blend_level(out.error_indicator))
+        out.info["blend_level_fraction"] = BLEND_FRACTION
+    return out
 
 
 def joined(a: Snapshots, b: Snapshots) -> Snapshots:

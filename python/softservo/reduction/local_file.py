@@ -105,6 +105,11 @@ class LocalBasis:
         """Number of regions (bases)."""
         return len(self.parts)
 
+    @property
+    def error_indicator(self) -> ErrorIndicator | None:
+        """The regions' predicted J error at a command (None without an error table)."""
+        return self._errors
+
     def region_of(self, command: np.ndarray, current: int | None = None) -> int:
         """The region that solves `command` (`regions.choose_region`, by `choice`)."""
         if self.choice == "error" and self._errors is not None:

@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 import numpy as np
+from scipy.stats import qmc
 
 from softservo._fem import FemError, RegionErrors
 from softservo.reduction.compliance import snapshot_states
@@ -26,6 +27,14 @@ from softservo.robot import Robot
 DEFAULT_NEIGHBOURS = 8
 #: Predicted J error of a region where its reduced model failed (solved nowhere better).
 FAILED_ERROR = 1.0
+#: The blend's default level (`blend_level`): the best predicted J error above which this
+#: fraction of the command box lies, and no lower than the floor. On SOFA's 34k and 70k
+#: Diamonds the levels chosen on held-out sets (0.8% and 1.2%: docs/reduction.md, "a denser
+#: table and a blend where needed") each leave 14% of the box above them.
+BLEND_FRACTION = 0.15
+BLEND_LEVEL_FLOOR = 0.008
+#: Sobol commands over the box that `blend_level` predicts at.
+BLEND_LEVEL_COMMANDS = 4096
 
 
 def sample_jacobians(
@@ -148,3 +157,27 @@ class ErrorIndicator:
     def __call__(self, command: np.ndarray) -> np.ndarray:
         """Predicted relative J error of each region at `command`, shape (regions,)."""
         return self.core.predict(np.asarray(command, dtype=np.float64))
+
+
+def blend_level(
+    indicator: ErrorIndicator,
+    fraction: float = BLEND_FRACTION,
+    floor: float = BLEND_LEVEL_FLOOR,
+) -> float:
+    """The level a blend starts at: `fraction` of the command box is predicted above it.
+
+    The best region's predicted error at `BLEND_LEVEL_COMMANDS` Sobol commands over the box
+    [0, scale] (seed 0), its (1 - fraction) quantile, and at least `floor`: a set whose
+    regions hold the box well (SOFA's 4k Diamond, 20 modes: best predicted 0.35% median) is
+    then not blended at all, one less accurate (70k: 0.88% median) where it is worst.
+
+    >>> ind = ErrorIndicator(np.array([[0.0], [0.01]]), np.array([[0.0, 0.02]]), np.array([0.01]))
+    >>> round(blend_level(ind, fraction=0.5, floor=0.0), 4)
+    0.01
+    """
+    if not 0 < fraction < 1:
+        raise ValueError(f"the blend's fraction of the box must lie in (0, 1), got {fraction}")
+    d = len(indicator.scale)
+    x = qmc.Sobol(d, scramble=True, seed=0).random(BLEND_LEVEL_COMMANDS) * indicator.scale
+    best = np.array([indicator.core.predict(c).min() for c in x])
+    return max(float(floor), float(np.quantile(best, 1.0 - fraction)))
