@@ -37,6 +37,23 @@ inline fem::VecX to_vector(const Array& a, long size, const std::string& what) {
   return Eigen::Map<const fem::VecX>(a.data(), info.shape[0]);
 }
 
+// A 2-D NumPy array as an Eigen matrix (copied), with `rows` rows and `cols` columns (any
+// number where < 0); InputError naming `what` otherwise.
+inline fem::MatX row_major(const Array& a, long rows, long cols, const std::string& what) {
+  const auto info = a.request();
+  const bool ok =
+      info.ndim == 2 && (rows < 0 || info.shape[0] == rows) && (cols < 0 || info.shape[1] == cols);
+  if (!ok) {
+    auto size = [](long n, const char* any) {
+      return n < 0 ? std::string(any) : std::to_string(n);
+    };
+    throw fem::InputError(what + " must have shape (" + size(rows, "n") + ", " + size(cols, "m") +
+                          ")");
+  }
+  return Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+      a.data(), info.shape[0], info.shape[1]);
+}
+
 inline fem::RowPoints to_points(const Array& a, long rows, const std::string& what) {
   const auto info = a.request();
   check_shape(info, rows, 3, what);

@@ -11,16 +11,6 @@ namespace {
 // (name, pull point (3,), attachment rest points (k, 3), maps (k, 3, r), rest length, limit)
 using CableTuple = std::tuple<std::string, Array, Array, Array, double, double>;
 
-fem::MatX row_major(const Array& a, long rows, long cols, const std::string& what) {
-  const auto info = a.request();
-  if (info.ndim != 2 || info.shape[0] != rows || info.shape[1] != cols) {
-    throw fem::InputError(what + " must have shape (" + std::to_string(rows) + ", " +
-                          std::to_string(cols) + ")");
-  }
-  return Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
-      a.data(), rows, cols);
-}
-
 std::shared_ptr<fem::ReducedModel> make_model(const Array& element_maps, const Array& weights,
                                               const IntArray& element_ids, double mu, double lambda,
                                               const Array& gravity,

@@ -7,6 +7,13 @@
 namespace bindings {
 namespace {
 
+// Every region's predicted error at a command (the scores the choice and the blend read).
+fem::VecX predicted(const fem::RegionErrors& e, const Array& command) {
+  fem::VecX scores;
+  e.predict(to_vector(command, -1, "command"), scores);
+  return scores;
+}
+
 py::tuple blend_tuple(const std::vector<int>& regions, const std::vector<double>& weights) {
   py::array_t<py::ssize_t> r(static_cast<py::ssize_t>(regions.size()));
   std::copy(regions.begin(), regions.end(), r.mutable_data());
@@ -23,15 +30,9 @@ Each region's relative J error predicted at a command from a table at sampled st
 (inverse-distance weighted at the nearest ones), and the choice and blend made from it.)doc")
       .def(py::init([](const Array& points, const Array& table, const Array& scale, int neighbours,
                        std::vector<std::string> cable_names) {
-             const auto p = points.request(), t = table.request();
-             if (p.ndim != 2 || t.ndim != 2) {
-               throw fem::InputError("region errors: points and table must be 2-D");
-             }
-             const fem::VecX s = to_vector(scale, p.shape[1], "cable limits");
-             using RowMajor =
-                 Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-             const fem::MatX pm = Eigen::Map<const RowMajor>(points.data(), p.shape[0], p.shape[1]);
-             const fem::MatX tm = Eigen::Map<const RowMajor>(table.data(), t.shape[0], t.shape[1]);
+             const fem::MatX pm = row_major(points, -1, -1, "region errors: points");
+             const fem::MatX tm = row_major(table, -1, pm.rows(), "region errors: table");
+             const fem::VecX s = to_vector(scale, pm.cols(), "cable limits");
              return fem::RegionErrors(pm, tm, s, neighbours, std::move(cable_names));
            }),
            py::arg("points"), py::arg("table"), py::arg("scale"), py::arg("neighbours"),
@@ -42,28 +43,22 @@ Each region's relative J error predicted at a command from a table at sampled st
       .def(
           "predict",
           [](const fem::RegionErrors& e, const Array& command) {
-            fem::VecX scores;
-            e.predict(to_vector(command, -1, "command"), scores);
-            return vector_array(scores);
+            return vector_array(predicted(e, command));
           },
           py::arg("command"), "Predicted relative J error of every region at the command (m).")
       .def(
           "choose",
           [](const fem::RegionErrors& e, const Array& command, int current, double hysteresis) {
-            fem::VecX scores;
-            e.predict(to_vector(command, -1, "command"), scores);
-            return fem::choose_region(scores, current, hysteresis);
+            return fem::choose_region(predicted(e, command), current, hysteresis);
           },
           py::arg("command"), py::arg("current"), py::arg("hysteresis"),
           "The region predicted best, or current (>= 0) while within hysteresis of it.")
       .def(
           "blend",
           [](const fem::RegionErrors& e, const Array& command, int count, double level) {
-            fem::VecX scores;
-            e.predict(to_vector(command, -1, "command"), scores);
             std::vector<int> regions;
             std::vector<double> weights;
-            fem::blend_regions(scores, count, level, regions, weights);
+            fem::blend_regions(predicted(e, command), count, level, regions, weights);
             return blend_tuple(regions, weights);
           },
           py::arg("command"), py::arg("count"), py::arg("level"),
@@ -80,6 +75,14 @@ Each region's relative J error predicted at a command from a table at sampled st
       "(regions, weights): the count best scored regions of a blend, best first, weights "
       "min(s_next - s_k, s_best - level - (s_k - s_best)) normalised (zero weights left out; "
       "the best alone where s_best <= level).");
+  m.def(
+      "choose_region",
+      [](const Array& scores, int current, double hysteresis) {
+        return fem::choose_region(to_vector(scores, -1, "region scores"), current, hysteresis);
+      },
+      py::arg("scores"), py::arg("current"), py::arg("hysteresis"),
+      "The best scored region (the first of equal ones), or current (>= 0) while its score is "
+      "at most hysteresis above the best.");
 }
 
 }  // namespace bindings

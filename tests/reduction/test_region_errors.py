@@ -80,6 +80,13 @@ def test_the_core_prediction_is_the_weighted_mean_at_the_nearest_states():
         ind(np.zeros(3))
     with pytest.raises(softservo.InputError, match="3 cable names for 4 cable limits"):
         ErrorIndicator(commands, table, scale, 5, cable_names="abc")
+    # The core refuses arrays of the wrong shape, naming them.
+    with pytest.raises(
+        softservo.InputError, match=r"region errors: table must have shape \(n, 60\)"
+    ):
+        softservo._fem.RegionErrors(commands / scale, table[:, :59], scale, 5)
+    with pytest.raises(softservo.InputError, match=r"region errors: points must have shape"):
+        softservo._fem.RegionErrors(commands[:, 0], table, scale, 5)
 
 
 def test_the_error_choice_takes_the_region_accurate_around_the_command():

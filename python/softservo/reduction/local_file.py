@@ -129,8 +129,11 @@ class LocalBasis:
         return blend_weights(scores, self.blend, self.blend_above)
 
     def _score(self) -> Score | None:
-        """The choice's score (None: the distance to the centres)."""
-        return {"samples": self._samples, "error": self._errors}.get(self.choice)
+        """The distance choices' score (None: the distance to the centres).
+
+        The ``error`` choice is made in the core (`region_of`, `blend_of`).
+        """
+        return self._samples if self.choice == "samples" else None
 
     def save(self, path: str | Path) -> Path:
         """Write the file (``.npz`` appended if missing)."""

@@ -158,10 +158,7 @@ def choose_region(
     cables' ranges).
     """
     dist = region_distances(command, centres, scale, samples)
-    best = int(np.argmin(dist))
-    if current is not None and dist[current] <= dist[best] + hysteresis:
-        return int(current)
-    return best
+    return _fem.choose_region(dist, -1 if current is None else int(current), float(hysteresis))
 
 
 def blend_weights(
