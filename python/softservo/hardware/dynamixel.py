@@ -4,11 +4,12 @@ At `open`: ping every id (a missing one is an error naming it), torque off, oper
 mode 4 (extended position: multi-turn, so a spool can wind more than one turn), torque on,
 and the present positions read (the zero when ``zero = "present"``). Each period one
 `GroupSyncWrite` of Goal Position (address 116, 4 bytes) and one `GroupSyncRead` of Present
-Position (132, 4 bytes). A missing answer, a corrupt one, or a status packet with the
-alert bit (hardware error) raises `BusError` naming the servo and the error read from its
-Hardware Error Status (address 70). `torque_off` is a sync write too: it needs no answer,
-so it reaches a servo that stopped answering. `restore_modes` puts back the operating mode
-each servo had before `open`.
+Position (132, 4 bytes), requested after the write and collected at the next period's
+start (the servos answer while the loop waits for its next marker frame). A missing answer,
+a corrupt one, or a status packet with the alert bit (hardware error) raises `BusError`
+naming the servo and the error read from its Hardware Error Status (address 70).
+`torque_off` is a sync write too: it needs no answer, so it reaches a servo that stopped
+answering. `restore_modes` puts back the operating mode each servo had before `open`.
 
 A port that goes away (the USB adapter pulled: EIO from the device, termios errors from
 dynamixel-sdk's flush) raises `BusError` naming the port, once; the bus is then ``lost``
@@ -39,6 +40,8 @@ ADDR_HARDWARE_ERROR = 70
 ADDR_GOAL_POSITION = 116
 ADDR_PRESENT_POSITION = 132
 EXTENDED_POSITION_MODE = 4
+#: Bytes on the wire per servo answering a 4-byte sync read (the SDK's timeout per servo).
+STATUS_BYTES_PER_READ = 11 + 4
 ALERT_BIT = 0x80
 #: Longest a read of the port blocks waiting for bytes (s); the SDK loops over such reads.
 READ_BLOCK_S = 0.0005
@@ -131,6 +134,8 @@ class DynamixelBus:
         self.is_open = False
         self.torque_on = False
         self.lost: str | None = None
+        #: A sync read was requested and its answers not yet collected.
+        self.read_pending = False
         #: Operating mode of each servo before `open` changed it.
         self.modes_before: dict[int, int] = {}
 
@@ -226,9 +231,34 @@ class DynamixelBus:
             raise BusError(f"sync write of goal positions failed: {self._why(result)}")
 
     def read_present(self) -> np.ndarray:
-        """One sync read of Present Position (ticks, one per cable)."""
+        """One sync read of Present Position (ticks, one per cable), answered at once."""
+        if self.read_pending:
+            self.collect_present()  # an answer still on its way would be taken for this one
+        self.request_present()
+        return self.collect_present()
+
+    def request_present(self) -> None:
+        """Send the sync read of Present Position; `collect_present` takes the answers.
+
+        Split in two so the loop need not wait the servos' round trip: it requests right
+        after its goal write and collects at the start of its next send, the answers having
+        had the rest of the period to arrive. Nothing else may use the bus in between.
+        """
         with self._port():
-            result = self._read.txRxPacket()
+            result = self._read.txPacket()
+        if result != COMM_SUCCESS:
+            raise BusError(f"sync read request of present position failed: {self._why(result)}")
+        self.read_pending = True
+
+    def collect_present(self) -> np.ndarray:
+        """The answers to the last `request_present` (ticks, one per cable).
+
+        Waits at most the robot file's ``timeout_ms`` from now for answers not yet there.
+        """
+        self.read_pending = False
+        self.port.setPacketTimeout(STATUS_BYTES_PER_READ * len(self.ids))
+        with self._port():
+            result = self._read.rxPacket()
         if result != COMM_SUCCESS:
             answered = getattr(self._read, "answered", [])
             missing = next((i for i in self.ids if i not in answered), None)
@@ -248,7 +278,17 @@ class DynamixelBus:
         return present
 
     def release(self) -> None:
-        """Let the port be used again after a transaction cut short (a signal mid-packet)."""
+        """Let the port be used again after a transaction cut short (a signal mid-packet).
+
+        A sync read still pending is collected first (its answers would otherwise arrive
+        later and be taken for the next read's), its outcome ignored.
+        """
+        if self.read_pending and self.is_open and self.lost is None:
+            try:
+                self.collect_present()
+            except BusError:
+                pass  # a servo that does not answer is met again by what follows
+        self.read_pending = False
         self.port.is_using = False
         if self.is_open and self.lost is None:
             with self._port():

@@ -162,7 +162,11 @@ class HardwareRobot:
         return Measurement(now, reading.position.copy(), bool(reading.valid))
 
     def send(self, cable_displacement: np.ndarray) -> None:
-        """Clamp, write the goal positions, read the present positions (one period's bus work)."""
+        """Clamp, write the goal positions, read the present positions (one period's bus work).
+
+        On a bus that splits its read (`DynamixelBus`), the present positions logged are
+        the answers to the previous send's request: the positions one period ago.
+        """
         wanted = np.asarray(cable_displacement, dtype=np.float64).reshape(-1)
         if wanted.shape != (self.n_actuators,) or not np.isfinite(wanted).all():
             raise ValueError(f"cable command must be {self.n_actuators} finite numbers (m)")
@@ -171,17 +175,23 @@ class HardwareRobot:
         # as a robot that moves at once (an emulator) may show it before the write returns
         self.markers.mark()
         t0 = time.perf_counter()
+        if getattr(self.bus, "read_pending", False):  # requested by the last send
+            self._present = self._from_servo(self.bus.collect_present())
+        t1 = time.perf_counter()
         self._in_flight = command  # a signal during the write: the servos may have it
         self.bus.write_goals(self._to_servo(command))
         self._command, self._in_flight = command, None
-        t1 = time.perf_counter()
-        self._present = self._from_servo(self.bus.read_present())
         t2 = time.perf_counter()
+        if hasattr(self.bus, "request_present"):
+            self.bus.request_present()  # answered while the next marker frame is awaited
+        else:
+            self._present = self._from_servo(self.bus.read_present())
+        t3 = time.perf_counter()
         reading = self._reading
         self._step_log = {
-            "bus_write_s": t1 - t0,
-            "bus_read_s": t2 - t1,
-            "bus_s": t2 - t0,
+            "bus_write_s": t2 - t1,
+            "bus_read_s": (t1 - t0) + (t3 - t2),
+            "bus_s": t3 - t0,
             "marker_age_s": None
             if reading is None or not np.isfinite(reading.age)
             else reading.age,
