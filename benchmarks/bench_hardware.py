@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -50,13 +51,26 @@ console = Console(width=120)
 
 
 def start_emulator(
-    scene: str, folder: Path, rate: float, extra: tuple[str, ...] = ()
+    scene: str,
+    folder: Path,
+    rate: float,
+    extra: tuple[str, ...] = (),
+    cpus: set[int] | None = None,
 ) -> subprocess.Popen:
-    """``softservo emulate`` (with ``extra`` options), started once its robot file is written."""
+    """``softservo emulate`` (with ``extra`` options), started once its robot file is written.
+
+    ``cpus``: the cores it may run on (all by default).
+    """
     argv = [SOFTSERVO, "emulate", scene, "--rate", f"{rate:g}", "--sensor", "ideal", *extra]
     argv += ["--publish", "tcp://127.0.0.1:*"]  # the port bound is in the robot file
     argv += ["--robot-file", str(folder / "emulated.toml")]
-    process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    process = subprocess.Popen(
+        argv,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+        preexec_fn=None if cpus is None else lambda: os.sched_setaffinity(0, cpus),
+    )
     for line in process.stdout:
         if line.startswith("robot file:"):
             return process

@@ -1,7 +1,7 @@
 """The hardware loop at the tracker's rates: reduced and full-order model, on the exact emulator.
 
 Run:  .venv/bin/python benchmarks/bench_loop_rate.py [--scene diamond] [--rates 120,240,360]
-      [--orders reduced,full] [--steps N] [--run-args '--view-every 8'] [--json]
+      [--orders reduced,full] [--steps N] [--run-args '--view-every 8'] [--pin] [--json]
 
 Per rate and model order, starts ``softservo emulate diamond --exact`` (the built-in
 Diamond's reduced model behind emulated Dynamixel servos on a pty and a ZeroMQ marker
@@ -16,7 +16,9 @@ the first second: the approach to the circle runs at the cables' speed limit).
 
 The emulator runs on the same machine and competes with the loop for its cores (a real
 servo bus does not); the load average before and after each run is printed with the
-figures: run it with nothing else running to quote them.
+figures: run it with nothing else running to quote them. With ``--pin`` the emulator keeps
+the last core and the loop the others, as on hardware where the servos and the tracker
+compute on their own processors.
 """
 
 from __future__ import annotations
@@ -43,11 +45,22 @@ console = Console(width=160)
 SETTLE_S = 1.0
 
 
-def start_emulator(scene: str, folder: Path, rate: float) -> subprocess.Popen:
+def start_emulator(
+    scene: str, folder: Path, rate: float, cpus: set[int] | None = None
+) -> subprocess.Popen:
     """The exact emulated robot, its bus record in ``bus.jsonl``."""
     return start_hardware_emulator(
-        scene, folder, rate, ("--exact", "--record", str(folder / "bus.jsonl"))
+        scene, folder, rate, ("--exact", "--record", str(folder / "bus.jsonl")), cpus
     )
+
+
+def core_split(pin: bool) -> tuple[set[int] | None, set[int] | None]:
+    """The cores of the loop and of the emulator: apart with ``pin`` (the last core for the
+    emulator, as a servo bus has its own processors), else both anywhere."""
+    cores = sorted(os.sched_getaffinity(0))
+    if not pin or len(cores) < 2:
+        return None, None
+    return set(cores[:-1]), {cores[-1]}
 
 
 def goal_periods(record: Path, steps: int) -> np.ndarray:
@@ -58,12 +71,19 @@ def goal_periods(record: Path, steps: int) -> np.ndarray:
 
 
 def measure(
-    scene: str, work: Path, rate: float, order: str, steps: int, extra: list[str] | None = None
+    scene: str,
+    work: Path,
+    rate: float,
+    order: str,
+    steps: int,
+    extra: list[str] | None = None,
+    pin: bool = False,
 ) -> dict:
     folder = work / f"{scene}-{order}-{rate:g}"
     folder.mkdir()
     load_before = os.getloadavg()[0]
-    emulator = start_emulator(scene, folder, rate)
+    loop_cpus, emulator_cpus = core_split(pin)
+    emulator = start_emulator(scene, folder, rate, emulator_cpus)
     try:
         period, kp = round(191 * rate / 15.0), 0.5 * 15.0 / rate
         argv = [SOFTSERVO, "run", scene, "--robot", str(folder / "emulated.toml")]
@@ -74,7 +94,13 @@ def measure(
         settle = max(40, round(SETTLE_S * rate))
         argv += ["--settle", str(settle), "--period", str(period), "--kp", f"{kp:.5f}"]
         argv += ["--json", "--quiet", "--no-plots", *(extra or [])]
-        done = subprocess.run(argv, capture_output=True, text=True, timeout=1800)
+        done = subprocess.run(
+            argv,
+            capture_output=True,
+            text=True,
+            timeout=1800,
+            preexec_fn=None if loop_cpus is None else lambda: os.sched_setaffinity(0, loop_cpus),
+        )
         if not done.stdout.strip().startswith("{"):
             raise RuntimeError(f"{' '.join(argv)} failed: {done.stderr[-2000:]}")
         summary = json.loads(done.stdout)
@@ -96,6 +122,7 @@ def measure(
         "mean_error_mm": summary.get("mean_error_mm"),
         "max_error_mm": summary.get("max_error_mm"),
         "load_before_after": [load_before, os.getloadavg()[0]],
+        "pinned": loop_cpus is not None,
     }
 
 
@@ -105,7 +132,8 @@ def _two(part: dict | None) -> str:
 
 def table(results: list[dict]) -> Table:
     scene = results[0]["scene"]
-    t = Table(title=f"hardware loop on the exact emulated {scene} ({os.cpu_count()} cores, "
+    pinned = ", loop and emulator on separate cores" if results[0].get("pinned") else ""
+    t = Table(title=f"hardware loop on the exact emulated {scene} ({os.cpu_count()} cores{pinned}, "
               "load average before → after in the last column; ms: p50 / p99)")  # fmt: skip
     for name in ("rate", "model", "goal period p50", "misses", "skipped", "marker read",
                  "model step", "control", "bus write", "bus read", "slack", "model age",
@@ -138,6 +166,12 @@ def main() -> int:
     parser.add_argument(
         "--run-args", default="", help="more `softservo run` options, e.g. '--view-every 8'"
     )
+    parser.add_argument(
+        "--pin",
+        action="store_true",
+        help="the emulator on the last core, the loop on the others (as on hardware, where "
+        "the servos compute on their own processors)",
+    )
     args = parser.parse_args()
     extra = args.run_args.split()
     rates = [float(v) for v in args.rates.split(",")]
@@ -146,7 +180,9 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         results = [
-            measure(args.scene, work, r, o, args.steps, extra) for r in rates for o in orders
+            measure(args.scene, work, r, o, args.steps, extra, args.pin)
+            for r in rates
+            for o in orders
         ]
     if args.json:
         print(json.dumps(results, indent=2))

@@ -11,11 +11,37 @@ later ticks start late.
 
 from __future__ import annotations
 
+import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
+
+#: A paced loop's thread switch interval (s). A recording job still running when a period
+#: starts holds the interpreter's lock; at the default 5 ms the loop's bus write and marker
+#: read waited that long for it to come back, longer than a 240 Hz period.
+PACED_SWITCH_INTERVAL_S = 2e-4
+
+
+@contextmanager
+def short_switch_interval(seconds: float = PACED_SWITCH_INTERVAL_S) -> Iterator[None]:
+    """Lower the interpreter's thread switch interval to ``seconds`` for the block.
+
+    >>> before = sys.getswitchinterval()
+    >>> with short_switch_interval(1e-4):
+    ...     sys.getswitchinterval() <= 1e-4
+    True
+    >>> sys.getswitchinterval() == before
+    True
+    """
+    before = sys.getswitchinterval()
+    sys.setswitchinterval(min(before, float(seconds)))
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(before)
 
 
 class Pacer:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import datetime as _dt
 import time
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -51,7 +51,7 @@ from softservo.experiments.log import RunLog, StepLog, write_summary
 from softservo.experiments.loop_budget import SkippingPacer
 from softservo.experiments.metrics import summarise
 from softservo.experiments.model_order import ModelChoice, choose_model
-from softservo.experiments.realtime import Pacer
+from softservo.experiments.realtime import Pacer, short_switch_interval
 from softservo.experiments.robot_side import RobotSide, open_side, simulated_side
 from softservo.experiments.run_folder import RunFolder
 from softservo.experiments.solver_counts import newton_iterations
@@ -386,7 +386,12 @@ def _loop(run: _Run, claim: RunFolder, signals: StopSignals, show: _Show) -> _Ou
     )  # fmt: skip
     recorder.on_start()
     outcome = _Outcome(time.perf_counter(), {})
-    with StepLog(folder, run.metadata) as log, _progress(show.progress, show.console) as bar:
+    paced = short_switch_interval() if run.pacer is not None else nullcontext()
+    with (
+        StepLog(folder, run.metadata) as log,
+        _progress(show.progress, show.console) as bar,
+        paced,
+    ):
         task = bar.add_task(f"{spec.controller} on {p.scene.name}", total=spec.steps)
         side.start(folder)
         try:
