@@ -9,4 +9,5 @@ py_paths=(); for p in python tools tests benchmarks scripts; do [ -e "$p" ] && p
 .venv/bin/ruff format --check "${py_paths[@]}"
 find cpp -name '*.[ch]pp' -print0 | xargs -0 .venv/bin/clang-format --dry-run --Werror
 .venv/bin/mypy
-exec .venv/bin/python -m pytest "$@"
+# one pytest worker per core (pytest-xdist); `-n 0` among the arguments runs them in one process
+exec .venv/bin/python -m pytest -n auto "$@"
