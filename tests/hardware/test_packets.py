@@ -162,3 +162,18 @@ def test_emulator_parser_finds_the_packets_after_one_cut_short():
         p2.Packet(1, p2.PING, b""),
     ]
     assert reader.crc_errors == 1
+
+
+def test_open_reads_each_servos_return_delay_time_and_a_slow_bus_is_warned(bus_and_port):
+    from softservo.hardware.return_delay import return_delay_warning
+
+    bus, _, servos = bus_and_port
+    servos.servos[2].table[9] = 250  # factory value: 0.5 ms before each answer
+    servos.servos[3].table[9] = 250
+    servos.servos[4].table[9] = 250
+    bus.open()
+    assert bus.return_delays == {1: 0, 2: 250, 3: 250, 4: 250}
+    warning = return_delay_warning(bus.return_delays, 1 / 240)
+    assert warning is not None and "servos 2, 3, 4 wait 500 µs each" in warning
+    assert "1.50 ms of each sync read in a 4.17 ms period" in warning
+    assert return_delay_warning(bus.return_delays, 1 / 60) is None  # a quarter of 16.7 ms

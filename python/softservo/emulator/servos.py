@@ -1,9 +1,10 @@
 """Emulated Dynamixel X-series servos: the control table and the instructions they obey.
 
 Only what softservo uses is modelled: ping, read, write, sync read and sync write of the
-model number, operating mode, torque enable, hardware error status, goal and present
-position. As on the real servo, the operating mode can only be written while torque is
-off (otherwise the status packet reports an access error), and a servo with a hardware
+model number, return delay time (0: as set for the tracker's rate; kept, not waited),
+operating mode, torque enable, hardware error status, goal and present position. As on
+the real servo, the operating mode can only be written while torque is off (otherwise the
+status packet reports an access error), and a servo with a hardware
 error raises the alert bit (0x80) in every status packet and switches its torque off.
 
 Faults for testing a controller's safety: a servo can stop answering (its status

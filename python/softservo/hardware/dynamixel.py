@@ -32,6 +32,7 @@ from dynamixel_sdk import (
 from dynamixel_sdk.protocol2_packet_handler import Protocol2PacketHandler
 
 from softservo.hardware.errors import BusError
+from softservo.hardware.return_delay import ADDR_RETURN_DELAY
 from softservo.hardware.robot_file import ActuatorSettings
 
 ADDR_OPERATING_MODE = 11
@@ -138,6 +139,8 @@ class DynamixelBus:
         self.read_pending = False
         #: Operating mode of each servo before `open` changed it.
         self.modes_before: dict[int, int] = {}
+        #: Each servo's Return Delay Time as read at `open` (units of 2 µs).
+        self.return_delays: dict[int, int] = {}
 
     @contextmanager
     def _port(self) -> Iterator[None]:
@@ -211,6 +214,11 @@ class DynamixelBus:
             )
             self._check(servo_id, "reading the operating mode", result, error)
             self.modes_before[servo_id] = int(mode)
+            delay, result, error = self.packets.read1ByteTxRx(
+                self.port, servo_id, ADDR_RETURN_DELAY
+            )
+            self._check(servo_id, "reading the return delay time", result, error)
+            self.return_delays[servo_id] = int(delay)
             for address, value, what in (
                 (ADDR_TORQUE_ENABLE, 0, "torque off"),
                 (ADDR_OPERATING_MODE, EXTENDED_POSITION_MODE, "extended position mode"),

@@ -284,13 +284,17 @@ class HardwareRobot:
         self._events.flush()
 
     def loop_warnings(self) -> list[str]:
-        """Warnings about the loop's rate: a USB adapter latency timer above the period."""
+        """Warnings about the loop's rate: the USB latency timer, the servos' return delays."""
         from softservo.hardware.latency_timer import latency_warning, read_latency_timer
+        from softservo.hardware.return_delay import return_delay_warning
 
         timer = read_latency_timer(self.settings.port)
         self.latency_timer_ms = timer.ms
-        warning = latency_warning(timer, self.dt)
-        return [warning] if warning else []
+        warnings = [
+            latency_warning(timer, self.dt),
+            return_delay_warning(getattr(self.bus, "return_delays", {}), self.dt),
+        ]
+        return [w for w in warnings if w]
 
     def step_log(self) -> dict[str, Any]:
         """The last period's bus and marker timings, for the step log."""
@@ -312,6 +316,9 @@ class HardwareRobot:
             "natnet_version": getattr(self.markers, "natnet_version", None),
             "rate_hz": self.rate_hz,
             "latency_timer_ms": self.latency_timer_ms,
+            "return_delay_time": {
+                str(i): d for i, d in getattr(self.bus, "return_delays", {}).items()
+            },
         }
 
     def marker_summary(self) -> dict[str, Any]:
