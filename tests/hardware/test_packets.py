@@ -58,17 +58,22 @@ def settings(ids=(1, 2, 3, 4)) -> ActuatorSettings:
     )  # fmt: skip
 
 
-@pytest.fixture
-def bus_and_port():
+def bus_on(port_type=LoopbackPort):
+    """A `DynamixelBus` on a fake port of ``port_type`` to four emulated servos."""
     servos = ServoBus([1, 2, 3, 4], lambda i: 1000 * i)
     bus = DynamixelBus(settings())
-    port = LoopbackPort(servos)
+    port = port_type(servos)
     bus.port.ser = port
     bus.port.is_open = True
     bus.port.tx_time_per_byte = 0.01
     bus.port.setBaudRate = lambda rate: True  # the fake port has no baud rate
     bus.port.openPort = lambda: True
     return bus, port, servos
+
+
+@pytest.fixture
+def bus_and_port():
+    return bus_on()
 
 
 def test_crc_implementations_agree_on_the_standard_check_value():

@@ -16,10 +16,9 @@ pytest.importorskip("dynamixel_sdk")
 
 from softservo.emulator import protocol2 as p2
 from softservo.emulator.servos import ServoBus
-from softservo.hardware.dynamixel import DynamixelBus
 from softservo.hardware.errors import BusError
 
-from .test_packets import LoopbackPort, settings
+from .test_packets import LoopbackPort, bus_on
 
 
 class LatePort(LoopbackPort):
@@ -61,13 +60,8 @@ def _status_packets(data: bytes) -> list[bytes]:
 
 @pytest.fixture
 def late_bus():
-    servos = ServoBus([1, 2, 3, 4], lambda i: 1000 * i)
-    bus = DynamixelBus(settings())
-    port = LatePort(servos)
-    bus.port.ser = port
-    bus.port.is_open = True
+    bus, port, servos = bus_on(LatePort)
     bus.is_open = True
-    bus.port.tx_time_per_byte = 0.01
     return bus, port, servos
 
 
