@@ -87,6 +87,23 @@ def test_softrobots_pneunet_finger_loads_and_bends(shared_dir, tmp_path):
     assert abs(bend[-1] - bend[0]) > 1e-3
 
 
+def test_softrobots_pneunet_finger_benchmarks(shared_dir, tmp_path, capsys):
+    from softservo.cli import main
+
+    mesh = shared_dir / "meshes" / "pneunetCutCoarse.vtk"
+    surface = shared_dir / "meshes" / "pneunetCavityCut.stl"
+    if not (mesh.is_file() and surface.is_file()):
+        pytest.skip("SoftRobots' PneunetGripper files are not in ../shared/meshes")
+    path = tmp_path / "pneunet_sofa.toml"
+    path.write_text(SOFA_PNEUNET.format(mesh=mesh, surface=surface))
+    argv = ["bench", str(path), "--json", "--steps", "2", "--warmup", "0"]
+    assert main([*argv, "--policies", "every_iteration"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    (cavity,) = result["inputs"]
+    assert cavity["name"] == "cavity" and 625.0 - 1e-6 <= cavity["low"] < cavity["high"] <= 1875.0
+    assert result["policies"]["every_iteration"]["rate_hz"] > 0
+
+
 def write_scene(tmp_path: Path, cavity: str, fixed: str | None = None) -> Path:
     src = softservo.builtin_scene_path("pneunet").read_text()
     meshes = softservo.builtin_scene_path("pneunet").parent

@@ -3,8 +3,10 @@
 One model step (docs/benchmarks.md) is a new absolute cable command on a circle in actuator
 space, every cable taut and each moving at most 0.5 mm, the equilibrium to relative residual
 1e-6, then the effector position, the compliance (Waa, Wea) and J, both with ``fresh=False``
-(the factor the solve left is used as is). A run measures one factor policy on its own
-workspace; J's error is checked afterwards against a fresh tangent on a second workspace.
+(the factor the solve left is used as is). A robot with pressure cavities has each cavity's
+input on a circle of its own at the same angle (`cavity_circles`), after the cables'. A run
+measures one factor policy on its own workspace; J's error is checked afterwards against a
+fresh tangent on a second workspace.
 """
 
 from __future__ import annotations
@@ -41,6 +43,9 @@ RTOL = 1e-6
 CENTRE, RADIUS = 3e-3, 2e-3
 #: Largest cable increment per step (m).
 INCREMENT = 0.5e-3
+#: A bounded cavity's circle as fractions of its input range [min, max]: centre and radius
+#: (10-30 kPa on the built-in pneunet's 0-80 kPa: the tip between -4.8 and -8.9 mm).
+CAVITY_CENTRE, CAVITY_RADIUS = 0.25, 0.125
 #: Largest relative J error against a fresh tangent the benchmark accepts (the J it aims at).
 J_ERROR_BOUND = 1e-2
 #: Rate at which the paper's SOFA model of the Diamond is updated (Hz, its section VI.A): a
@@ -52,7 +57,9 @@ class PolicyUnavailable(Exception):
     """A policy, or one of its settings, that this build of the core does not know."""
 
 
-def circle_command(theta: float, n_cables: int) -> np.ndarray:
+def circle_command(
+    theta: float, n_cables: int, cavities: tuple[np.ndarray, np.ndarray] | None = None
+) -> np.ndarray:
     """The command at angle θ on the circle: δ_i = CENTRE + RADIUS cos(θ − 2π i / n).
 
     Parameters
@@ -61,23 +68,38 @@ def circle_command(theta: float, n_cables: int) -> np.ndarray:
         Angle on the circle (rad).
     n_cables : int
         Number of cables.
+    cavities : tuple of numpy.ndarray, optional
+        Each cavity's circle ``(centre, radius)`` in its input's unit (`cavity_circles`):
+        cavity j's input is centre_j + radius_j cos(θ − 2π j / n_cavities), after the cables.
 
     Returns
     -------
     numpy.ndarray
-        Cable displacements (m), shape (n_cables,); for four cables
-        CENTRE + RADIUS (cos θ, sin θ, −cos θ, −sin θ).
+        Cable displacements (m), shape (n_cables,), then the cavities' inputs; for four
+        cables CENTRE + RADIUS (cos θ, sin θ, −cos θ, −sin θ).
 
     Examples
     --------
     >>> np.round(circle_command(0.0, 4) * 1e3, 6)
     array([5., 3., 1., 3.])
+    >>> circle_command(0.0, 0, (np.array([20e3]), np.array([10e3])))
+    array([30000.])
     """
     phase = -2.0 * np.pi * np.arange(n_cables) / n_cables
-    return CENTRE + RADIUS * np.cos(theta + phase)
+    cables = CENTRE + RADIUS * np.cos(theta + phase)
+    if cavities is None or len(cavities[0]) == 0:
+        return cables
+    centre, radius = (np.asarray(v, dtype=np.float64) for v in cavities)
+    phase = -2.0 * np.pi * np.arange(centre.size) / centre.size
+    return np.concatenate([cables, centre + radius * np.cos(theta + phase)])
 
 
-def commands(n_cables: int, n_steps: int, increment: float = INCREMENT) -> np.ndarray:
+def commands(
+    n_cables: int,
+    n_steps: int,
+    increment: float = INCREMENT,
+    cavities: tuple[np.ndarray, np.ndarray] | None = None,
+) -> np.ndarray:
     """The circle's first `n_steps` commands after θ = 0, no cable moving more than `increment`.
 
     Parameters
@@ -88,12 +110,15 @@ def commands(n_cables: int, n_steps: int, increment: float = INCREMENT) -> np.nd
         Number of commands.
     increment : float
         Largest change of any cable between consecutive commands (m): θ advances by the angle
-        whose chord is `increment`.
+        whose chord is `increment` (a cavity then moves at most ``increment · radius_j /
+        RADIUS`` of its input a step).
+    cavities : tuple of numpy.ndarray, optional
+        The cavities' circles (`circle_command`).
 
     Returns
     -------
     numpy.ndarray
-        Shape (n_steps, n_cables), m.
+        Shape (n_steps, n_cables + n_cavities): m, then the cavities' units.
 
     Examples
     --------
@@ -101,11 +126,46 @@ def commands(n_cables: int, n_steps: int, increment: float = INCREMENT) -> np.nd
     (3, 4)
     """
     dtheta = 2.0 * np.arcsin(min(1.0, increment / (2.0 * RADIUS)))
-    return np.array([circle_command(k * dtheta, n_cables) for k in range(1, n_steps + 1)])
+    return np.array([circle_command(k * dtheta, n_cables, cavities) for k in range(1, n_steps + 1)])
 
 
-def max_increment(cmds: np.ndarray) -> float:
+def cavity_circles(robot: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Each cavity's circle ``(centre, radius)`` in its input's unit (Pa or m^3).
+
+    A cavity bounded above circles at `CAVITY_CENTRE` ± `CAVITY_RADIUS` of its range; one
+    without an upper bound gets the radius that moves the effector at rest as far as the
+    cables' circle radius, by J (a column of Pa, or m^3), and a centre two radii above its
+    lower bound. Empty arrays for a robot without cavities.
+    """
+    n_cavities = int(getattr(robot, "n_cavities", 0))
+    if n_cavities == 0:
+        return np.zeros(0), np.zeros(0)
+    nc = int(robot.n_cables)
+    low = np.asarray(robot.min_input, dtype=np.float64)[nc:]
+    high = np.asarray(robot.max_displacement, dtype=np.float64)[nc:]
+    span = high - low
+    radius = CAVITY_RADIUS * span
+    centre = low + CAVITY_CENTRE * span
+    unbounded = ~np.isfinite(span)
+    if unbounded.any():
+        robot.reset()
+        reach = np.linalg.norm(np.asarray(robot.jacobian(), dtype=np.float64)[:, nc:], axis=0)
+        radius[unbounded] = RADIUS / reach[unbounded]
+        centre[unbounded] = low[unbounded] + 2.0 * radius[unbounded]
+    return centre, radius
+
+
+def robot_commands(robot: Any, n_steps: int, increment: float = INCREMENT) -> np.ndarray:
+    """`commands` for `robot`'s actuators: its cables' circle, then its cavities'."""
+    n_cables = int(getattr(robot, "n_cables", robot.n_actuators))
+    return commands(n_cables, n_steps, increment, cavity_circles(robot))
+
+
+def max_increment(cmds: np.ndarray, n_cables: int | None = None) -> float:
     """The largest change of any cable from the circle's start through `cmds` (m).
+
+    `n_cables` (default: every column) leaves out the cavities' columns after them; 0
+    without cables.
 
     Examples
     --------
@@ -113,8 +173,19 @@ def max_increment(cmds: np.ndarray) -> float:
     >>> bool(0.99 * INCREMENT < max_increment(cmds) <= INCREMENT)
     True
     """
-    start = circle_command(0.0, cmds.shape[1])
-    return float(np.abs(np.diff(np.vstack([start, cmds]), axis=0)).max())
+    n = cmds.shape[1] if n_cables is None else int(n_cables)
+    if n == 0:
+        return 0.0
+    start = circle_command(0.0, n)
+    return float(np.abs(np.diff(np.vstack([start, cmds[:, :n]]), axis=0)).max())
+
+
+def input_increments(
+    cmds: np.ndarray, n_cables: int, cavities: tuple[np.ndarray, np.ndarray]
+) -> np.ndarray:
+    """Each actuator's largest change from the circle's start through `cmds` (its unit)."""
+    start = circle_command(0.0, n_cables, cavities)
+    return np.abs(np.diff(np.vstack([start, cmds]), axis=0)).max(axis=0)
 
 
 def ramp_to_circle(robot: Any, increment: float = INCREMENT) -> None:
@@ -123,12 +194,16 @@ def ramp_to_circle(robot: Any, increment: float = INCREMENT) -> None:
     Parameters
     ----------
     robot : Robot or any object with ``n_actuators`` and ``set_cable_displacement``
-        The robot, at rest.
+        The robot, at rest. With cavities (``n_cavities``) they ramp with the cables, each
+        by at most its own circle's increment (`commands`).
     increment : float
         Largest change of any cable per step (m).
     """
-    target = circle_command(0.0, robot.n_actuators)
-    n = math.ceil(float(np.max(np.abs(target))) / increment)
+    n_cables = int(getattr(robot, "n_cables", robot.n_actuators))
+    cavities = cavity_circles(robot)
+    target = circle_command(0.0, n_cables, cavities)
+    steps = np.concatenate([np.full(n_cables, increment), increment * cavities[1] / RADIUS])
+    n = math.ceil(float(np.max(np.abs(target) / np.where(steps > 0, steps, np.inf), initial=0)))
     for s in np.linspace(0.0, 1.0, n + 1)[1:]:
         robot.set_cable_displacement(s * target)
 

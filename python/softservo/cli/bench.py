@@ -1,7 +1,8 @@
 """``softservo bench``: a quick model-step benchmark of every factor policy on an installed scene.
 
 Times the model step of docs/benchmarks.md (a new cable command on a taut circle, increments
-≤ 0.5 mm, equilibrium to rtol 1e-6, effector, compliance and J with ``fresh=False``) for each
+≤ 0.5 mm, equilibrium to rtol 1e-6, effector, compliance and J with ``fresh=False``; a scene's
+pressure cavities on circles of their own, `softservo.bench.cavity_circles`) for each
 factor policy of the core, on its own workspace, after a ramp and untimed warm-up steps.
 Reports the median and 90th-percentile step, the rate, the mean Newton iterations and
 factorisations per step, the largest J error against a fresh tangent, and each policy's rate
@@ -21,6 +22,7 @@ import sys
 import time
 from typing import Any
 
+import numpy as np
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import Progress
@@ -35,7 +37,9 @@ from softservo.bench import (
     RTOL,
     SOFA_REFERENCE_HZ,
     PolicyUnavailable,
+    cavity_circles,
     commands,
+    input_increments,
     machine,
     max_increment,
     measure_policy,
@@ -155,18 +159,20 @@ def benchmark(
         ``sofa_reference``, ``notes`` (policies skipped or failed and why, J errors above
         `J_ERROR_BOUND`).
     """
-    n = robot.n_actuators
-    cmds = commands(n, warmup + steps)
+    circles = cavity_circles(robot)
+    cmds = commands(robot.n_cables, warmup + steps, cavities=circles)
     out: dict[str, Any] = {
         "n_nodes": robot.n_nodes,
         "n_elements": robot.n_elements,
         "n_free": int(robot.model.n_free),
-        "n_actuators": n,
+        "n_actuators": robot.n_actuators,
+        "n_cavities": robot.n_cavities,
+        "inputs": describe_inputs(robot, cmds, circles),
         "rtol": RTOL,
         "j_error_bound": J_ERROR_BOUND,
         "steps": steps,
         "warmup": warmup,
-        "max_increment_mm": 1e3 * max_increment(cmds),
+        "max_increment_mm": 1e3 * max_increment(cmds, robot.n_cables),
         "baseline_policy": BASELINE_POLICY,
         "sofa_reference": {"rate_hz": SOFA_REFERENCE_HZ, "measured": False, "note": SOFA_NOTE},
         "policies": {},
@@ -199,6 +205,27 @@ def benchmark(
     out["scene_policy"] = scene_policy(robot, out["exact_jacobian"])
     _compare_to_baseline(out)
     return out
+
+
+def describe_inputs(
+    robot: softservo.Robot, cmds: np.ndarray, circles: tuple[np.ndarray, np.ndarray]
+) -> list[dict[str, Any]]:
+    """Each actuator the benchmark drives: name, kind, unit, range of its commands, step."""
+    nc = robot.n_cables
+    kinds = ["cable"] * nc + [f"cavity ({c})" for c in robot.cavity_controls]
+    units = ["m"] * nc + ["Pa" if c == "pressure" else "m^3" for c in robot.cavity_controls]
+    steps = input_increments(cmds, nc, circles)
+    return [
+        {
+            "name": name,
+            "kind": kind,
+            "unit": unit,
+            "low": float(cmds[:, i].min()),
+            "high": float(cmds[:, i].max()),
+            "max_increment": float(steps[i]),
+        }
+        for i, (name, kind, unit) in enumerate(zip(robot.cable_names, kinds, units, strict=True))
+    ]
 
 
 def _compare_to_baseline(out: dict[str, Any]) -> None:
@@ -266,8 +293,8 @@ def print_table(result: dict[str, Any], console: Console) -> None:
         console.print(exact)
     _print_scene_policy(result, console)
     console.print(
-        f"SOFA reference {sofa['rate_hz']:g} Hz: {sofa['note']}. Largest cable increment "
-        f"{result['max_increment_mm']:.3f} mm; {result['warmup']} warm-up steps per policy; "
+        f"SOFA reference {sofa['rate_hz']:g} Hz: {sofa['note']}. {_increments_text(result)}; "
+        f"{result['warmup']} warm-up steps per policy; "
         f"J err = largest ‖J − J_fresh‖/‖J_fresh‖ (red: above "
         f"{100 * result['j_error_bound']:g}%); {result['threads']} factor thread(s)."
     )
@@ -279,6 +306,21 @@ def print_table(result: dict[str, Any], console: Console) -> None:
         f"start, {mc['load_average_end'][0]:.2f} at end; {result['elapsed_s']:.1f} s. "
         "Timings on a loaded machine stretch; compare ratios, not absolute rates."
     )
+
+
+def _increments_text(result: dict[str, Any]) -> str:
+    """The commands' steps: the cables' largest, and each cavity's range and largest step."""
+    parts = []
+    if result["n_actuators"] > result["n_cavities"]:
+        parts.append(f"Largest cable increment {result['max_increment_mm']:.3f} mm")
+    for item in result["inputs"]:
+        if item["kind"].startswith("cavity"):
+            scale, unit = (1e-3, "kPa") if item["unit"] == "Pa" else (1e9, "mm^3")
+            parts.append(
+                f"cavity {item['name']} {item['low'] * scale:.3g}-{item['high'] * scale:.3g} "
+                f"{unit}, at most {item['max_increment'] * scale:.3g} {unit} a step"
+            )
+    return "; ".join(parts)
 
 
 def _print_scene_policy(result: dict[str, Any], console: Console) -> None:
@@ -322,12 +364,10 @@ def main(args: argparse.Namespace) -> int:
     policies = check_arguments(args)
     started = time.perf_counter()
     scene = softservo.find_scene(_scene_name(args))
-    if scene.cavities:
-        # The benchmark's commands are a circle of cable displacements in mm.
+    if wants_reduced(args) and scene.cavities:
         raise CliError(
-            f"{scene.name} has pressure cavities; the benchmark drives cable "
-            "displacements only (a run's summary.json gives the model's step rate with "
-            "cavities: softservo run SCENE)"
+            f"{scene.name} has pressure cavities; the reduced-order model has cables only "
+            "(softservo bench without --reduced times the full-order model with them)"
         )
     if wants_reduced(args):
         return main_reduced(args, scene, started)

@@ -23,9 +23,26 @@ def exact_jacobian_step(robot: Any) -> ModelStep:
     predictor = SimulationPredictor(robot, with_tension=True)  # resets the robot
 
     def step(cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        predictor.command = np.array(robot.workspace.cable_command)  # wherever it was put
+        predictor.command = commanded_inputs(robot)  # wherever it was put
         predictor.advance(cmd - predictor.command)
         state = predictor.state()
         return state.effector, state.jacobian
 
     return step
+
+
+def commanded_inputs(robot: Any) -> np.ndarray:
+    """Every actuator's command now: the cables' displacements, then each cavity's input.
+
+    The workspace keeps a pressure-controlled cavity's command as its pressure (its
+    ``cable_command`` entry is not it).
+    """
+    command = np.array(robot.workspace.cable_command, dtype=np.float64)
+    n_cables = int(getattr(robot, "n_cables", command.size))
+    controls = list(getattr(robot, "cavity_controls", []))
+    if controls:
+        pressure = np.asarray(robot.cavity_pressure(), dtype=np.float64)
+        for k, control in enumerate(controls):
+            if control == "pressure":
+                command[n_cables + k] = pressure[k]
+    return command

@@ -1,9 +1,10 @@
 """``softservo emulate``: the scene's simulated robot behind emulated servos and cameras.
 
-Opens a pseudo-terminal with Dynamixel Protocol 2.0 servos on it (one per cable), binds a
-ZeroMQ publisher of the sensor's markers, writes a robot file that drives both, prints the
-device path and serves until Ctrl-C or SIGTERM. In another terminal:
-``softservo run SCENE --robot emulated.toml``.
+Opens a pseudo-terminal with Dynamixel Protocol 2.0 servos on it (one per cable), or, for a
+scene with pressure cavities, a serial-bridge board with a pressure channel per cavity
+(`softservo.emulator.bridge_robot`), binds a ZeroMQ publisher of the sensor's markers,
+writes a robot file that drives both, prints the device path and serves until Ctrl-C or
+SIGTERM. In another terminal: ``softservo run SCENE --robot emulated.toml``.
 """
 
 from __future__ import annotations
@@ -219,6 +220,7 @@ def main(args: argparse.Namespace) -> int:
         faults = [Fault.parse(text) for text in args.fault]
         loss = parse_loss(args.loss) if args.loss else ()
         scene = find_scene(args.scene)
+        _refuse_for_cavities(args, scene)
         # absolute: an override's relative mesh is taken from the scene file's folder
         mesh = str(Path(scene.mesh_file).resolve())
         # the fine plant cannot keep up with a real-time loop on a small machine
@@ -234,11 +236,20 @@ def main(args: argparse.Namespace) -> int:
                 scene, args.sensor, 1.0 / args.rate, args.seed, list(loss), overrides
             )
     try:
-        emulator = EmulatedRobot(
-            robot, args.publish, serial=args.serial, ids=ids, faults=faults, record=args.record,
-            stop_publishing_after=args.markers_stop_after, unplug_after=args.unplug_after,
-            tracker=_tracker(args),
-        )  # fmt: skip
+        if scene.cavities:
+            from softservo.emulator.bridge_robot import BridgeRobot
+
+            emulator: EmulatedRobot = BridgeRobot(
+                robot, args.publish, serial=args.serial, record=args.record,
+                stop_publishing_after=args.markers_stop_after, unplug_after=args.unplug_after,
+                tracker=_tracker(args),
+            )  # fmt: skip
+        else:
+            emulator = EmulatedRobot(
+                robot, args.publish, serial=args.serial, ids=ids, faults=faults,
+                record=args.record, stop_publishing_after=args.markers_stop_after,
+                unplug_after=args.unplug_after, tracker=_tracker(args),
+            )  # fmt: skip
     except (OSError, ValueError) as exc:
         raise CliError(str(exc)) from None
     done = threading.Event()
@@ -255,8 +266,8 @@ def main(args: argparse.Namespace) -> int:
         print(f"markers: {emulator.publisher.address}", flush=True)
         print(f"robot file: {args.robot_file}", flush=True)
         print(
-            f"softservo emulate: {args.scene} at {args.rate:g} Hz, servos "
-            f"{sorted(emulator.bus.servos)}; Ctrl-C to stop",
+            f"softservo emulate: {args.scene} at {args.rate:g} Hz, {_devices(emulator)}; "
+            "Ctrl-C to stop",
             file=sys.stderr,
             flush=True,
         )
@@ -265,6 +276,32 @@ def main(args: argparse.Namespace) -> int:
     finally:
         emulator.close()
     return 0
+
+
+def _devices(emulator: Any) -> str:
+    """What the emulator serves: its servo ids, or the bridge's cables and pressure channels."""
+    settings = getattr(emulator, "settings", None)
+    if settings is None:
+        return f"servos {sorted(emulator.bus.servos)}"
+    names = [c.name for c in settings.cavities]
+    return f"serial bridge: {settings.direction.size} cable(s), pressure channels {names}"
+
+
+def _refuse_for_cavities(args: argparse.Namespace, scene: Scene) -> None:
+    """The options a pneumatic scene's emulator (a serial-bridge board) cannot honour."""
+    if not scene.cavities:
+        return
+    for given, flag in (
+        (args.ids is not None, "--ids"),
+        (bool(args.fault), "--fault"),
+        (args.exact, "--exact"),
+        (args.plant != "simulated", "--plant linear"),
+    ):
+        if given:
+            raise CliError(
+                f"{flag} does not apply to {scene.name}: its pressure cavities are emulated "
+                "behind a serial-bridge board (no servo ids, faults or exact/linear robot)"
+            )
 
 
 def _tracker(args: argparse.Namespace) -> tuple[Any, Any] | None:

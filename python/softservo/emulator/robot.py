@@ -87,33 +87,46 @@ class EmulatedRobot:
         unplug_after: int | None = None,
         tracker: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
-        from camera_tracking.streaming import MarkerPublisher
-
         if robot.scene.cavities:
             where = robot.scene.path or robot.scene.name
             raise ValueError(
-                f"{where}: the emulated robot's servo bus carries cable displacements only; "
-                "a scene with [[cavity]] runs on the simulated robot only"
+                f"{where}: the emulated Dynamixel bus carries cable displacements only; a "
+                "scene with [[cavity]] is served behind the serial bridge "
+                "(softservo.emulator.bridge_robot)"
             )
+        self._setup(robot, publish, serial, record, stop_publishing_after, unplug_after, tracker)
+        limits = [c.max_displacement for c in robot.scene.cables]
+        self.lowest = float(min(limits)) if np.isfinite(min(limits)) else 0.0
+        self.bus = ServoBus(
+            list(self.cable_ids if ids is None else ids), start_ticks, faults, self._goal_written
+        )
+
+    def _setup(
+        self,
+        robot: Any,
+        publish: str,
+        serial: str | Path | None,
+        record: str | Path | None,
+        stop_publishing_after: int | None,
+        unplug_after: int | None,
+        tracker: tuple[np.ndarray, np.ndarray] | None,
+    ) -> None:
+        """What every emulated robot has, whatever its bus: the pty, the publisher, the threads."""
+        from camera_tracking.streaming import MarkerPublisher
+
         self.robot = robot
         actuator = robot.plant_config.actuator
         self.spool_radius = float(actuator.spool_radius)
         self.ticks_per_turn = int(actuator.ticks_per_turn) or DEFAULT_TICKS
         self.max_speed = float(actuator.max_speed)
-        limits = [c.max_displacement for c in robot.scene.cables]
-        self.lowest = float(min(limits)) if np.isfinite(min(limits)) else 0.0
-        n = robot.n_actuators
-        self.cable_ids = list(range(1, n + 1))
-        self.bus = ServoBus(
-            list(self.cable_ids if ids is None else ids), start_ticks, faults, self._goal_written
-        )
+        self.cable_ids = list(range(1, len(robot.scene.cables) + 1))
         self.publisher = MarkerPublisher(publish)
         self.link = PtyLink(serial)
         self._lock = threading.Lock()
         self._step_due = threading.Event()
         self._stop = threading.Event()
         self._record: IO[str] | None = open(record, "w") if record else None
-        self._command = np.zeros(n)
+        self._command = np.zeros(robot.n_actuators)
         self.steps = 0
         self.stop_publishing_after = stop_publishing_after
         self.unplug_after = unplug_after
@@ -255,15 +268,19 @@ class EmulatedRobot:
                 command = self._command.copy()
             self.robot.send(command)
             self.steps += 1
-            motor = self.robot.truth().actuators.motor
-            with self._lock:
-                for k, servo_id in enumerate(self.cable_ids):
-                    servo = self.bus.servos.get(servo_id)
-                    if servo is not None:
-                        turns = motor[k] / (2.0 * np.pi * self.spool_radius)
-                        ticks = start_ticks(servo_id) + round(turns * self.ticks_per_turn)
-                        servo.set_signed(ADDR_PRESENT_POSITION, ticks)
+            self._update_present()
             self._publish()
+
+    def _update_present(self) -> None:
+        """The servos' Present Position: the simulated motor positions, in ticks."""
+        motor = self.robot.truth().actuators.motor
+        with self._lock:
+            for k, servo_id in enumerate(self.cable_ids):
+                servo = self.bus.servos.get(servo_id)
+                if servo is not None:
+                    turns = motor[k] / (2.0 * np.pi * self.spool_radius)
+                    ticks = start_ticks(servo_id) + round(turns * self.ticks_per_turn)
+                    servo.set_signed(ADDR_PRESENT_POSITION, ticks)
 
     def _publish(self) -> None:
         from camera_tracking.frame_result import FrameResult

@@ -90,18 +90,14 @@ class HardwareRobot:
         wait = robot_file.markers.new_frame_wait
         self.new_frame_wait = 0.5 / self.rate_hz if wait is None else float(wait)
         self._waited = 0.0
+        lower, upper, speed = self._file_limits()
         self.cable_ranges = CableRanges.of_scene(scene).narrowed(
-            lower=self.settings.min_displacement,
-            upper=self.settings.max_displacement,
-            why=f"robot file {robot_file.path.name}",
+            lower=lower, upper=upper, why=f"robot file {robot_file.path.name}"
         )
         self.limits = CommandLimits(
-            self.cable_ranges.upper,
-            self.settings.max_speed,
-            1.0 / self.rate_hz,
-            self.cable_ranges.lower,
+            self.cable_ranges.upper, speed, 1.0 / self.rate_hz, self.cable_ranges.lower
         )
-        self.cable_names = [c.name for c in scene.cables]
+        self.cable_names = [c.name for c in scene.cables] + [c.name for c in scene.cavities]
         self._zero = np.zeros(self.n_actuators)
         self._command = np.zeros(self.n_actuators)
         self._in_flight: np.ndarray | None = None
@@ -128,8 +124,28 @@ class HardwareRobot:
 
     @property
     def n_actuators(self) -> int:
+        """Number of inputs: the cables, then the pressure channels (``[[actuators.cavity]]``)."""
+        return self.n_cables + len(self.settings.cavities)
+
+    @property
+    def n_cables(self) -> int:
         """Number of cables."""
         return int(self.settings.direction.size)
+
+    def _file_limits(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The robot file's lower and upper bound and speed of every input (m, m/s; Pa, Pa/s).
+
+        A pressure channel's bounds are its ``pressure_range`` (the board's regulator reaches
+        no further) narrowed by its ``max_pressure``.
+        """
+        s, channels = self.settings, self.settings.cavities
+        nc = self.n_cables
+        lower = [s.min_displacement] * nc + [c.pressure_range[0] for c in channels]
+        upper = [s.max_displacement] * nc + [
+            min(c.pressure_range[1], c.max_pressure) for c in channels
+        ]
+        speed = [s.max_speed] * nc + [c.max_rate for c in channels]
+        return np.array(lower), np.array(upper), np.array(speed)
 
     @property
     def n_effector_dofs(self) -> int:
@@ -209,20 +225,25 @@ class HardwareRobot:
         """The last command as sent (after the range and speed clamps), m."""
         return self._command.copy()
 
-    # Servo units.
-    def _to_servo(self, delta: np.ndarray) -> np.ndarray:
-        angle = self.settings.direction * delta / self.settings.spool_radius  # rad
+    # Servo units (the pressure channels' inputs are Pa on both sides).
+    def _to_servo(self, command: np.ndarray) -> np.ndarray:
+        nc = self.n_cables
+        delta = np.asarray(command, dtype=np.float64)
+        angle = self.settings.direction * delta[:nc] / self.settings.spool_radius  # rad
         if self.settings.backend == "serial-bridge":
-            return self._zero + np.degrees(angle)
+            return np.concatenate([self._zero[:nc] + np.degrees(angle), delta[nc:]])
         return np.rint(self._zero + angle / (2.0 * np.pi) * self.settings.ticks_per_turn)
 
     def _from_servo(self, value: np.ndarray) -> np.ndarray:
-        offset = np.asarray(value, dtype=np.float64) - self._zero
+        nc = self.n_cables
+        value = np.asarray(value, dtype=np.float64)
+        offset = value[:nc] - self._zero[:nc]
         if self.settings.backend == "serial-bridge":
             angle = np.radians(offset)
         else:
             angle = offset / self.settings.ticks_per_turn * 2.0 * np.pi
-        return self.settings.direction * angle * self.settings.spool_radius
+        cables = self.settings.direction * angle * self.settings.spool_radius
+        return np.concatenate([cables, value[nc:]])
 
     # Life cycle.
     @property

@@ -31,9 +31,10 @@ ACTUATOR_KEYS = {
     "serial-bridge": (
         "backend", "port", "baudrate", "spool_radius", "direction", "max_speed",
         "min_displacement", "max_displacement", "header",
-        "zero_angle_deg", "angle_range_deg", "byte_range",
+        "zero_angle_deg", "angle_range_deg", "byte_range", "cavity",
     ),
 }  # fmt: skip
+CAVITY_KEYS = ("name", "pressure_range", "max_rate", "max_pressure")
 MARKER_KEYS = (
     "source", "address", "marker", "stale_after", "lost_stop_after", "new_frame_wait",
     "rotation_deg", "translation", "server", "version", "first_frame_timeout",
@@ -43,6 +44,29 @@ MARKER_KEYS = (
 
 class RobotFileError(SceneError):
     """A robot file that cannot be used as written (names file, line and key)."""
+
+
+@dataclass(frozen=True)
+class CavityChannel:
+    """One ``[[actuators.cavity]]``: a pressure channel of the serial bridge (Pa, Pa/s).
+
+    Attributes
+    ----------
+    name : str
+        The scene's cavity it drives (the channels are in the scene's ``[[cavity]]`` order).
+    pressure_range : tuple of float
+        The board's regulator pressure at the channel's lowest and highest code (Pa).
+    max_rate : float
+        Largest change of the pressure command (Pa/s).
+    max_pressure : float
+        Highest command (Pa; inf by default: the scene's ``max_pressure`` and the
+        pressure range rule).
+    """
+
+    name: str
+    pressure_range: tuple[float, float]
+    max_rate: float
+    max_pressure: float = float("inf")
 
 
 @dataclass(frozen=True)
@@ -82,6 +106,8 @@ class ActuatorSettings:
         Serial-bridge: each servo's angle at delta = 0.
     angle_range_deg, byte_range : tuple of float
         Serial-bridge: angles mapped linearly onto byte values.
+    cavities : tuple of CavityChannel
+        Serial-bridge: the pressure channels, one per scene cavity, after the cables.
     """
 
     backend: str
@@ -100,6 +126,7 @@ class ActuatorSettings:
     zero_angle_deg: np.ndarray | None = None
     angle_range_deg: tuple[float, float] = (0.0, 180.0)
     byte_range: tuple[float, float] = (0.0, 180.0)
+    cavities: tuple[CavityChannel, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -181,6 +208,11 @@ class RobotFile:
         """Cables the file drives."""
         return int(self.actuators.direction.size)
 
+    @property
+    def n_cavities(self) -> int:
+        """Pressure channels the file drives (``[[actuators.cavity]]``)."""
+        return len(self.actuators.cavities)
+
 
 def _load_toml(path: str | Path) -> tuple[Path, dict[str, Any], SourceText]:
     """The robot file's TOML and its text (for line numbers); one reader for every caller."""
@@ -257,12 +289,23 @@ def _direction(t: TableReader, n: int | None) -> np.ndarray:
 
 def _read_actuators(t: TableReader, scale: float) -> ActuatorSettings:
     backend = t.string("backend", choices=BACKENDS)
+    if backend == "dynamixel" and t.has("cavity"):
+        raise t.source.error(
+            "actuators.cavity",
+            None,
+            '[[actuators.cavity]] applies to backend = "serial-bridge" only: Dynamixel servos '
+            "do not drive pressure regulators",
+            0,
+        )
     t.reject_unknown(ACTUATOR_KEYS[backend])
+    cavities = _read_cavity_channels(t) if backend == "serial-bridge" else ()
+    # a bridge with only pressure channels has no cable: no spool, no cable speed
+    cables = backend == "dynamixel" or t.has("direction") or not cavities
     port = t.string("port")
     baudrate = t.integer("baudrate", 1000000 if backend == "dynamixel" else 115200, minimum=1)
-    spool = t.number("spool_radius", positive=True) * scale
-    max_speed = t.number("max_speed", positive=True) * scale
-    if not np.isfinite(max_speed):
+    spool = t.number("spool_radius", positive=True) * scale if cables else 1.0
+    max_speed = t.number("max_speed", positive=True) * scale if cables else float("inf")
+    if cables and not np.isfinite(max_speed):
         raise t.error("max_speed", f"{t.label('max_speed')} must be finite")
     lowest = t.number("min_displacement", 0.0) * scale
     if not (np.isfinite(lowest) and lowest <= 0):
@@ -272,30 +315,51 @@ def _read_actuators(t: TableReader, scale: float) -> ActuatorSettings:
         if t.has("max_displacement")
         else float("inf")
     )
+    common = (backend, port, baudrate, spool, max_speed, lowest, highest)
     if backend == "dynamixel":
-        ids = _int_list(t, "ids", 0, 252)
-        if len(set(ids)) != len(ids):
-            raise t.error("ids", f"{t.label('ids')} lists an id twice: {list(ids)}")
-        direction = _direction(t, len(ids))
-        zero_raw = t.table.get("zero", "present")
-        if zero_raw == "present":
-            zero: str | tuple[int, ...] = "present"
-        elif isinstance(zero_raw, list):
-            zero = _int_list(t, "zero", -(2**31), 2**31 - 1)
-            if len(zero) != len(ids):
-                raise t.error("zero", f"{t.label('zero')} has {len(zero)} entries, ids {len(ids)}")
-        else:
-            raise t.error("zero", f'{t.label("zero")} must be "present" or a list of ticks')
-        return ActuatorSettings(
-            backend, port, baudrate, ids, spool, t.integer("ticks_per_turn", 4096, minimum=1),
-            direction, zero, max_speed, lowest, t.number("timeout_ms", 0.0),
-            max_displacement=highest,
-        )  # fmt: skip
-    direction = _direction(t, None)
+        return _read_dynamixel(t, *common)
+    return _read_bridge(t, common, cavities, cables)
+
+
+def _read_dynamixel(
+    t: TableReader, backend: str, port: str, baudrate: int, spool: float, max_speed: float,
+    lowest: float, highest: float,
+) -> ActuatorSettings:  # fmt: skip
+    ids = _int_list(t, "ids", 0, 252)
+    if len(set(ids)) != len(ids):
+        raise t.error("ids", f"{t.label('ids')} lists an id twice: {list(ids)}")
+    direction = _direction(t, len(ids))
+    zero_raw = t.table.get("zero", "present")
+    if zero_raw == "present":
+        zero: str | tuple[int, ...] = "present"
+    elif isinstance(zero_raw, list):
+        zero = _int_list(t, "zero", -(2**31), 2**31 - 1)
+        if len(zero) != len(ids):
+            raise t.error("zero", f"{t.label('zero')} has {len(zero)} entries, ids {len(ids)}")
+    else:
+        raise t.error("zero", f'{t.label("zero")} must be "present" or a list of ticks')
+    return ActuatorSettings(
+        backend, port, baudrate, ids, spool, t.integer("ticks_per_turn", 4096, minimum=1),
+        direction, zero, max_speed, lowest, t.number("timeout_ms", 0.0),
+        max_displacement=highest,
+    )  # fmt: skip
+
+
+def _read_bridge(
+    t: TableReader, common: tuple[Any, ...], cavities: tuple[CavityChannel, ...], cables: bool
+) -> ActuatorSettings:
+    backend, port, baudrate, spool, max_speed, lowest, highest = common
+    direction = _direction(t, None) if cables else np.zeros(0)
     n = direction.size
     header = t.integer("header", 255, minimum=1)
     if header > 255:
         raise t.error("header", f"{t.label('header')} must be a byte (<= 255), got {header}")
+    if cavities and header < 128:
+        raise t.error(
+            "header",
+            f"{t.label('header')} must be >= 128 with pressure channels (their bytes take "
+            f"values 0..127), got {header}",
+        )
     angles = t.vector("angle_range_deg", 2, default=[0.0, 180.0])
     byte_range = t.vector("byte_range", 2, default=[0.0, 180.0])
     if not angles[1] > angles[0]:
@@ -313,7 +377,33 @@ def _read_actuators(t: TableReader, scale: float) -> ActuatorSettings:
         zero_angle_deg=zero_angle,
         angle_range_deg=(float(angles[0]), float(angles[1])),
         byte_range=(float(byte_range[0]), float(byte_range[1])),
+        cavities=cavities,
     )  # fmt: skip
+
+
+def _read_cavity_channels(t: TableReader) -> tuple[CavityChannel, ...]:
+    """``[[actuators.cavity]]``: the bridge's pressure channels (Pa, Pa/s: not lengths)."""
+    raw = t.table.get("cavity", [])
+    if not isinstance(raw, list):
+        raise t.error(
+            "cavity", "pressure channels must be an array of tables: [[actuators.cavity]]"
+        )
+    out: list[CavityChannel] = []
+    for i, table in enumerate(raw):
+        c = TableReader(table, "actuators.cavity", t.source, index=i)
+        c.reject_unknown(CAVITY_KEYS)
+        name = c.string("name")
+        if name in [o.name for o in out]:
+            raise c.error("name", f"{c.label('name')} {name!r} is given twice")
+        lo, hi = c.vector("pressure_range", 2)
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+            raise c.error("pressure_range", f"{c.label('pressure_range')} must be [low, high] Pa")
+        rate = c.number("max_rate", positive=True)
+        if not np.isfinite(rate):
+            raise c.error("max_rate", f"{c.label('max_rate')} must be finite (Pa/s)")
+        top = c.number("max_pressure", positive=True) if c.has("max_pressure") else float("inf")
+        out.append(CavityChannel(name, (float(lo), float(hi)), float(rate), float(top)))
+    return tuple(out)
 
 
 def _read_markers(t: TableReader, scale: float) -> MarkerSettings:
@@ -428,8 +518,10 @@ def check_against_scene(robot: RobotFile, scene: Scene) -> None:
     Raises
     ------
     RobotFileError
-        A cable count that differs from the scene's, or a serial port that does not exist.
+        A cable count that differs from the scene's, pressure channels that are not the
+        scene's cavities, or a serial port that does not exist.
     """
+    _check_cavities(robot, scene)
     n_scene = len(scene.cables)
     if robot.n_cables != n_scene:
         what = "ids" if robot.actuators.backend == "dynamixel" else "direction"
@@ -451,3 +543,48 @@ def check_against_scene(robot: RobotFile, scene: Scene) -> None:
         raise RobotFileError(
             str(source.error("actuators", "port", f"[actuators] port {str(port)!r} does not exist"))
         )
+
+
+def _check_cavities(robot: RobotFile, scene: Scene) -> None:
+    """One pressure channel per scene cavity, by name and in order, each pressure-controlled."""
+    source = SourceText(robot.path, robot.path.read_text())
+    wanted = [c.name for c in scene.cavities]
+    if wanted and robot.actuators.backend == "dynamixel":
+        raise RobotFileError(
+            str(
+                source.error(
+                    "actuators",
+                    "backend",
+                    f"scene {scene.name!r} has pressure cavities ({', '.join(wanted)}): the "
+                    'Dynamixel backend drives cables only; use backend = "serial-bridge" '
+                    "with one [[actuators.cavity]] per cavity (docs/hardware.md)",
+                )
+            )
+        )
+    given = [c.name for c in robot.actuators.cavities]
+    if given != wanted:
+        where, key = ("actuators.cavity", "name") if given else ("actuators", None)
+        raise RobotFileError(
+            str(
+                source.error(
+                    where,
+                    key,
+                    f"[[actuators.cavity]] names {given} are not scene {scene.name!r}'s "
+                    f"cavities in order: {wanted}",
+                    0 if given else None,
+                )
+            )
+        )
+    for c in scene.cavities:
+        if c.control != "pressure":
+            raise RobotFileError(
+                str(
+                    source.error(
+                        "actuators.cavity",
+                        "name",
+                        f"cavity {c.name!r} is volume-controlled: the serial bridge carries "
+                        "pressures only",
+                        wanted.index(c.name),
+                    )
+                )
+            )

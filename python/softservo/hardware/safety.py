@@ -14,8 +14,9 @@ class CommandLimits:
     ----------
     max_displacement : numpy.ndarray
         Per cable (m); ``inf`` where the scene gives none.
-    max_speed : float
-        Largest cable speed (m/s).
+    max_speed : float or numpy.ndarray
+        Largest cable speed (m/s), scalar or per actuator (a pressure cavity's largest
+        pressure rate, Pa/s, after the cables').
     period : float
         Control period (s).
     min_displacement : float or numpy.ndarray
@@ -32,18 +33,20 @@ class CommandLimits:
     def __init__(
         self,
         max_displacement: np.ndarray,
-        max_speed: float,
+        max_speed: float | np.ndarray,
         period: float,
         min_displacement: float | np.ndarray = 0.0,
     ) -> None:
         self.min_displacement = np.asarray(min_displacement, dtype=np.float64)
         self.max_displacement = np.asarray(max_displacement, dtype=np.float64)
-        self.max_speed = float(max_speed)
+        self.max_speed = (
+            float(max_speed) if np.ndim(max_speed) == 0 else np.asarray(max_speed, dtype=float)
+        )
         self.period = float(period)
 
     @property
-    def max_step(self) -> float:
-        """Largest change of a cable per period (m)."""
+    def max_step(self) -> float | np.ndarray:
+        """Largest change of a cable per period (m; per actuator when the speeds are)."""
         return self.max_speed * self.period
 
     def clamp(self, command: np.ndarray, previous: np.ndarray) -> np.ndarray:
@@ -57,8 +60,8 @@ class CommandLimits:
     def path_to_zero(self, current: np.ndarray) -> list[np.ndarray]:
         """Commands, one per period, that bring every cable from ``current`` to 0 at max speed."""
         current = np.asarray(current, dtype=np.float64)
-        distance = float(np.max(np.abs(current))) if current.size else 0.0
-        n = max(1, math.ceil(distance / self.max_step - 1e-9)) if distance > 0 else 1
+        periods = float(np.max(np.abs(current) / self.max_step)) if current.size else 0.0
+        n = max(1, math.ceil(periods - 1e-9)) if periods > 0 else 1
         return [current * (1.0 - (k + 1) / n) for k in range(n)]
 
 
