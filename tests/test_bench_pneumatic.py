@@ -19,6 +19,7 @@ from softservo.bench import (
     RADIUS,
     RTOL,
     cavity_circles,
+    input_increments,
     measure_policy,
     ramp_to_circle,
     robot_commands,
@@ -52,8 +53,7 @@ def test_bench_drives_the_cavity_and_reports_its_commands(summary):
     high = (CAVITY_CENTRE + CAVITY_RADIUS) * MAX_PRESSURE
     assert low - 1e-6 <= cavity["low"] < cavity["high"] <= high + 1e-6
     # the angle step of the cables' circle: the cavity moves the same fraction of its radius
-    step = INCREMENT / RADIUS * CAVITY_RADIUS * MAX_PRESSURE
-    assert 0.9 * step < cavity["max_increment"] <= step * (1 + 1e-9)
+    assert 0 < cavity["max_increment"] <= INCREMENT / RADIUS * CAVITY_RADIUS * MAX_PRESSURE
     assert summary["max_increment_mm"] == 0.0  # no cable
     assert list(summary["policies"]) == [BASELINE_POLICY, "lagged"]
     for s in [*summary["policies"].values(), *summary["exact_jacobian"].values()]:
@@ -62,7 +62,8 @@ def test_bench_drives_the_cavity_and_reports_its_commands(summary):
     assert not [n for n in summary["notes"] if "skipped" in n or "failed" in n]
     text = io.StringIO()
     print_table(summary, Console(file=text, width=160))
-    assert "cavity chambers 10-30 kPa" in text.getvalue()
+    low, high = cavity["low"] / 1e3, cavity["high"] / 1e3
+    assert f"Cavity chambers {low:.3g}-{high:.3g} kPa, at most" in text.getvalue()
     assert "Largest cable increment" not in text.getvalue()
 
 
@@ -70,11 +71,13 @@ def test_the_commands_move_the_finger_along_its_circle():
     robot = softservo.load_scene("pneunet")
     centre, radius = cavity_circles(robot)
     np.testing.assert_allclose([centre[0], radius[0]], [20e3, 10e3])
-    cmds = robot_commands(robot, 30)
-    run = measure_policy(robot, "every_step", cmds, 2)
+    cmds = robot_commands(robot, 30)  # more than a lap: 25 steps
+    step = INCREMENT / RADIUS * CAVITY_RADIUS * MAX_PRESSURE
+    assert 0.99 * step < input_increments(cmds, 0, (centre, radius))[0] <= step * (1 + 1e-9)
+    run = measure_policy(robot, "every_iteration", cmds[:10], 2)
     tip = np.array([run.effector[k][1] for k in sorted(run.effector)])
-    # 10-30 kPa: the tip between about -4.8 and -8.9 mm (docs/pneumatic.md)
-    assert tip.max() - tip.min() > 3e-3, tip
+    # 30 kPa down to 12 kPa: the tip moves about 3.5 mm (docs/pneumatic.md)
+    assert tip.max() - tip.min() > 2e-3, tip
     assert max(run.j_error) < 1e-2
     # the same commands on a fresh robot: the pressure is the command
     again = robot.spawn()

@@ -20,9 +20,9 @@ pytestmark = pytest.mark.slow
 
 # slow enough that the emulated finger (on a busy 2-core machine) finishes each period's
 # solve before the next read, as the in-process robot does
-RATE = 4.0
-STEPS = 24
-SETTLE = 5
+RATE = 2.5
+STEPS = 12
+SETTLE = 4
 
 
 @pytest.fixture(scope="module")

@@ -320,7 +320,8 @@ def _increments_text(result: dict[str, Any]) -> str:
                 f"cavity {item['name']} {item['low'] * scale:.3g}-{item['high'] * scale:.3g} "
                 f"{unit}, at most {item['max_increment'] * scale:.3g} {unit} a step"
             )
-    return "; ".join(parts)
+    text = "; ".join(parts)
+    return text[:1].upper() + text[1:]
 
 
 def _print_scene_policy(result: dict[str, Any], console: Console) -> None:
