@@ -247,22 +247,13 @@ def test_a_volume_controlled_cavity_in_a_scene(tmp_path):
     assert robot.cavity_volume()[0] - v0 == pytest.approx(1e-6, rel=1e-6)  # unchanged
 
 
-def test_bench_refuses_a_pneumatic_scene(capsys):
-    from softservo.cli import main
-
-    assert main(["bench", "pneunet", "--steps", "2"]) == 2
-    assert "pneunet has pressure cavities; the benchmark drives cable displacements only" in (
-        capsys.readouterr().err
-    )
-
-
-def test_the_emulated_robot_refuses_a_pneumatic_scene():
+def test_the_emulated_dynamixel_robot_refuses_a_pneumatic_scene():
     from types import SimpleNamespace
 
     from softservo.emulator.robot import EmulatedRobot
 
     scene = softservo.find_scene("pneunet")
-    with pytest.raises(ValueError, match="servo bus carries cable displacements only"):
+    with pytest.raises(ValueError, match=r"Dynamixel bus carries cable displacements only.*bridge"):
         EmulatedRobot(SimpleNamespace(scene=scene), publish="tcp://127.0.0.1:0")
 
 

@@ -177,3 +177,13 @@ def test_pressure_is_clamped_to_rate_and_range_and_vented_at_shutdown(tmp_path, 
         assert max(np.abs(np.diff([top, *codes]))) <= code + 1
     finally:
         link.close()
+
+
+@pytest.mark.parametrize("flag", [["--ids", "1"], ["--fault", "1:silent:3"], ["--exact"]])
+def test_emulate_refuses_the_servo_options_for_a_pneumatic_scene(capsys, flag):
+    from softservo.cli import main
+
+    assert main(["emulate", "pneunet", *flag]) == 2
+    err = capsys.readouterr().err
+    assert f"{flag[0]} does not apply to pneunet" in err and "serial-bridge board" in err
+    assert "Traceback" not in err
