@@ -331,6 +331,14 @@ class HardwareRobot:
             "port": s.port,
             "ids": list(s.ids),
             "max_speed": s.max_speed,
+            "pressure_channels": [
+                {
+                    "name": c.name,
+                    "pressure_range_pa": list(c.pressure_range),
+                    "max_rate": c.max_rate,
+                }
+                for c in s.cavities
+            ],
             "markers": self.file.markers.source,
             "marker_address": self.file.markers.address,
             "marker": self.file.markers.marker,
