@@ -177,7 +177,7 @@ def split_packets(pending: bytearray, header: int, size: int) -> list[bytes]:
     Bytes before a header, and a packet cut short by a new header, are dropped (the board
     resynchronises).
     """
-    out = []
+    out: list[bytes] = []
     while True:
         start = pending.find(bytes([header]))
         if start < 0:
