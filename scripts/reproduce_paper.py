@@ -101,6 +101,7 @@ RUNS = (
         "switched, paper's law (converge while lost)",
         "switched",
         SWITCHED_STEPS,
+        ControllerConfig(switch_bound=False),  # eq. (25) and the fade-in, unbounded
         loss=PAPER_LOSS,
         figures=("switched", "trajectory_3d"),
     ),

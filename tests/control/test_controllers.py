@@ -115,7 +115,7 @@ def _expected_blend(blend, prev, model_inc, p):
 @pytest.mark.parametrize("blend", ["paper", "feedforward"])
 def test_switch_to_open_loop_follows_eq25_and_inputs_stay_continuous(blend):
     p = 0.3
-    cfg = ControllerConfig(p=p, switch_blend=blend)
+    cfg = ControllerConfig(p=p, switch_blend=blend, switch_bound=False)  # (25) unbounded
     records, _ = run(SwitchedController(AnalyticRobot(), cfg), mismatched_plant(loss=LOSS), 460)
     events = [(r.step, r.event) for r in records if r.event]
     assert events == [
@@ -154,7 +154,8 @@ def test_switch_to_open_loop_follows_eq25_and_inputs_stay_continuous(blend):
 def test_switch_jump_shrinks_with_p():
     def largest_jump(p):
         plant = mismatched_plant(loss=LOSS)
-        loop = ServoLoop(plant, SwitchedController(AnalyticRobot(), ControllerConfig(p=p)), CIRCLE)
+        cfg = ControllerConfig(p=p, switch_bound=False)  # eq. (25)'s own first step
+        loop = ServoLoop(plant, SwitchedController(AnalyticRobot(), cfg), CIRCLE)
         ys = [plant.truth().effector]
         for _ in range(230):
             loop.step()
@@ -171,7 +172,7 @@ def test_switch_jump_shrinks_with_p():
 
 
 def test_regain_fades_the_feedback_in():
-    cfg = ControllerConfig(kp=0.5, p=0.5)
+    cfg = ControllerConfig(kp=0.5, p=0.5, switch_bound=False)  # the fade alone
     records, _ = run(SwitchedController(AnalyticRobot(), cfg), mismatched_plant(loss=LOSS), 150)
     assert [round(r.kp, 6) for r in records[120:123]] == [0.25, 0.375, 0.4375]
     assert np.isnan(records[110].kp) and records[110].model_gain == cfg.kpo
@@ -181,7 +182,7 @@ def test_regain_fades_the_feedback_in():
     assert modes[0] == "open-loop" and fading > 3 and set(modes[1 : fading + 1]) == {"blending"}
     assert all(r.kp < 0.5 for r in records[120 : 120 + fading])
     assert records[120 + fading].kp == 0.5 and set(modes[fading + 1 :]) == {"closed-loop"}
-    no_fade = ControllerConfig(kp=0.5, p=0.5, return_blend=False)
+    no_fade = ControllerConfig(kp=0.5, p=0.5, return_blend=False, switch_bound=False)
     records, _ = run(SwitchedController(AnalyticRobot(), no_fade), mismatched_plant(loss=LOSS), 150)
     assert records[120].kp == 0.5 and records[120].mode == "closed-loop"
 

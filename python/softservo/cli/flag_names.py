@@ -38,6 +38,7 @@ _RUN = {
     "latency": "--latency",
     "loss_mode": "--loss-mode",
     "switch_blend": "--switch-blend",
+    "switch_step_limit": "--switch-step",
     "model_feedforward": "--model-feedforward",
     "out": "--out",
     "model_order": "--model-order",

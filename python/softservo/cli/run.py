@@ -93,6 +93,21 @@ def offset_mm(text: str) -> tuple[float, float, float]:
     return values
 
 
+def switch_step(text: str) -> str | float:
+    """Parse ``--switch-step``: "path", "off" or a limit in mm > 0 (an argparse type)."""
+    if text in ("path", "off"):
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value) or value <= 0.0:
+        raise argparse.ArgumentTypeError(
+            f"expected path, off or a limit in mm > 0 (e.g. 0.2), got {text!r}"
+        )
+    return value
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Declare the options of ``softservo run``."""
     parser.add_argument("scene", help="built-in name (diamond) or a .toml scene file")
@@ -145,6 +160,14 @@ def _add_controller_arguments(parser: argparse.ArgumentParser) -> None:
         default="paper",
         help="converge blend at the switch to open loop: paper (eq. (25) as printed) or "
         "feedforward (the model's increment passed on whole)",
+    )
+    parser.add_argument(
+        "--switch-step",
+        type=switch_step,
+        default="path",
+        metavar="path|MM|off",
+        help="largest motion a switch's transition adds in a period: path (default: the "
+        "path's own step), a limit in mm, or off (eq. (25) and the fade-in unbounded)",
     )
     parser.add_argument(
         "--model-feedforward",
@@ -299,6 +322,8 @@ def spec_from_args(args: argparse.Namespace, scene: softservo.Scene) -> Experime
         **gains,
         loss_mode=args.loss_mode,
         switch_blend=args.switch_blend,
+        switch_bound=args.switch_step != "off",
+        switch_step_limit=args.switch_step * 1e-3 if isinstance(args.switch_step, float) else None,
         model_feedforward=args.model_feedforward,
     )
     if args.lift is not None and not math.isfinite(args.lift):

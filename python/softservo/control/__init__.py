@@ -8,6 +8,7 @@ The public names, by file:
 - `gains`, `corrections`: fixed/adaptive gains, integral action, Jacobian correction.
 - `predictor`: the model robot driven by controller 2, giving Ĵ(x̂).
 - `controllers`: open-loop, closed-loop and switched controllers; `config` their settings.
+- `switching`: the bound on a switch's transition (no faster than the path a period).
 - `loop`: `ServoLoop`, which talks to a robot only through `RobotInterface`.
 - `stability`: Theorem 1, the exact loop with latency (python-control); its figure is
   `softservo.plots.plot_stable_region`.

@@ -1,4 +1,9 @@
-"""Settings of the controllers, checked once; the defaults are the paper's law."""
+"""Settings of the controllers, checked once.
+
+The defaults are the paper's law, with one addition: the steps of a switch's transition are
+bounded (``switch_bound``), which changes eq. (25) only where its step would move the robot
+more than the path does in a period.
+"""
 
 from __future__ import annotations
 
@@ -39,6 +44,16 @@ class ControllerConfig:
     return_blend : bool
         When markers return, fade controller 1's feedback in at rate p
         (`laws.fade_in_gain`) instead of applying kp e_k at once.
+    switch_bound : bool
+        Bound each step of a switch's transition (beyond the paper, `softservo.control.
+        switching`): after a loss, the part of eq. (25)'s step beyond the model's increment;
+        after a return, controller 1's feedback kp e_k. Each is scaled down so that its
+        predicted effector motion stays within ``switch_step_limit``; where eq. (25) or the
+        fade-in already stays within it, they run unchanged. False: eq. (25) and the fade
+        alone.
+    switch_step_limit : float, optional
+        That limit (m per period). None: the path's own step that period, ‖d_{k+1} − d_k‖,
+        at least `switching.MIN_SWITCH_STEP`.
     model_feedforward : {"none", "robot-increment"}
         Controller 2's feed-forward y_{k+1} − y_k: "none" is the paper's simplification
         u^s = −kps Ĵ⁺ e^s; "robot-increment" predicts it as Ĵ Δδ_k from the robot's own
@@ -62,6 +77,8 @@ class ControllerConfig:
     loss_mode: str = "converge"
     switch_blend: str = "paper"
     return_blend: bool = True
+    switch_bound: bool = True
+    switch_step_limit: float | None = None
     model_feedforward: str = "none"
     adaptive_gain: AdaptiveGain | None = None
     kp_limit: float | None = None
@@ -79,6 +96,8 @@ class ControllerConfig:
             raise ValueError(f"jacobian_correction must be in [0, 1], got {beta:g}")
         if self.kp_limit is not None:
             _checks.positive("kp_limit", self.kp_limit)
+        if self.switch_step_limit is not None:
+            _checks.positive("switch_step_limit", self.switch_step_limit)
         if self.loss_mode not in LOSS_MODES:
             raise ValueError(f"loss_mode must be one of {LOSS_MODES}, got {self.loss_mode!r}")
         if self.switch_blend not in SWITCH_BLENDS:
@@ -95,9 +114,10 @@ class ControllerConfig:
 
     @property
     def is_paper_law(self) -> bool:
-        """True when no option beyond the paper is on."""
+        """True when no option beyond the paper is on (the switch bound counts as one)."""
         return (
             self.loss_mode == "converge"
+            and not self.switch_bound
             and self.switch_blend == "paper"
             and self.model_feedforward == "none"
             and self.adaptive_gain is None

@@ -12,7 +12,8 @@ maps one measurement plus d_k, d_{k+1} to the next robot command and a `StepReco
   to the model's at rate p (eq. (25), ``loss_mode="converge"``) or keeps its closed-loop
   offset and follows the model's increments (``loss_mode="carry"``); when the markers
   return, the model's target is y again and controller 1 resumes, its feedback faded in at
-  rate p (``return_blend``).
+  rate p (``return_blend``). Both transitions move the robot, beyond what it would do without
+  the switch, by at most the path's step per period (``switch_bound``, `switching`).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from softservo.control.allocation import (
     Allocator,
     BoundedAllocator,
     PseudoInverseAllocation,
+    pseudo_inverse,
 )
 from softservo.control.config import ControllerConfig
 from softservo.control.corrections import BroydenCorrection, IntegralAction
@@ -40,6 +42,7 @@ from softservo.control.laws import (
 )
 from softservo.control.predictor import ModelRobot, ModelState, SimulationPredictor
 from softservo.control.records import StepOutcome, StepRecord, StepTimes
+from softservo.control.switching import bounded_correction, bounded_feedback_gain, switch_limit
 from softservo.interface import Measurement
 
 #: The return fade-in stops once the remaining fraction (1 − p)^(n+1) is below this.
@@ -114,6 +117,7 @@ class Controller(ABC):
         self._last_seen: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._was_valid = True
         self._since_return: int | None = None
+        self._return_bounded = False
         self._carry_offset = np.zeros(self.predictor.n_effector_dofs)
         self._k = 0
 
@@ -200,8 +204,10 @@ class Controller(ABC):
         cfg = self.config
         e = y - d
         kp = self._gain(float(np.linalg.norm(e)))
+        returning = False
         if fade is not None:
-            kp = fade_in_gain(kp, cfg.p, fade)
+            kp = self._return_gain(kp, fade, float(np.linalg.norm(e)), d, d_next)
+            returning = cfg.return_blend or self._return_bounded
         integral = self.integral.request(e) if self.integral is not None else None
         jac = st.jacobian
         if self.jacobian_correction is not None:
@@ -219,7 +225,8 @@ class Controller(ABC):
         self.predictor.advance(res_s.increment)
         return StepOutcome(
             # after a regain, until controller 1's feedback is faded back in (return_blend)
-            mode="closed-loop" if fade is None else "blending",
+            # and within the switch bound
+            mode="blending" if returning else "closed-loop",
             model_gain=cfg.kps,
             kp=kp,
             residual=res.residual,
@@ -227,6 +234,19 @@ class Controller(ABC):
             allocation_seconds=res.seconds + res_s.seconds,
             event=event,
         )
+
+    def _return_gain(
+        self, kp: float, n: int, error_norm: float, d: np.ndarray, d_next: np.ndarray
+    ) -> float:
+        """Controller 1's gain n steps after the markers returned: faded in, then bounded."""
+        cfg = self.config
+        if cfg.return_blend:
+            kp = fade_in_gain(kp, cfg.p, n)
+        # the correction of the error gathered while lost: at most the switch limit a period
+        kp, self._return_bounded = bounded_feedback_gain(
+            kp, error_norm, switch_limit(cfg, d, d_next)
+        )
+        return kp
 
     def _robot_actuator_state(self, st: ModelState) -> ActuatorLoadState:
         """Return the allocator's view of the robot: its input, and the model's tension there.
@@ -311,12 +331,15 @@ class SwitchedController(Controller):
         cfg = self.config
         if valid:
             event = "" if self._was_valid else "regained"
-            if event and cfg.return_blend:
+            if event and (cfg.return_blend or cfg.switch_bound):
                 self._since_return = 0
             out = self._closed_loop(y, d, d_next, st, fade=self._since_return, event=event)
             if self._since_return is not None:
                 self._since_return += 1
-                if (1.0 - cfg.p) ** (self._since_return + 1) < _FADE_DONE:
+                faded = (
+                    not cfg.return_blend or (1.0 - cfg.p) ** (self._since_return + 1) < _FADE_DONE
+                )
+                if faded and not self._return_bounded:
                     self._since_return = None
             return out
         event = "lost" if self._was_valid else ""
@@ -334,16 +357,31 @@ class SwitchedController(Controller):
         offset = self._carry_offset
         inc, secs = self._model_open_loop(d + offset, d_next + offset)
         if cfg.loss_mode == "converge":
-            blend = blended_command if cfg.switch_blend == "paper" else feedforward_blended_command
-            command = blend(self.command, st.command, inc, cfg.p)
-            if isinstance(self.allocator, BoundedAllocator):
-                lower, upper, _ = self.allocator.limits.bounds(self.n_actuators)
-                command = np.clip(command, lower, upper)
+            self.command = self._converged_command(inc, st, d, d_next)
         else:
-            command = self.command + inc
-        self.command = command
+            self.command = self.command + inc
         self.predictor.advance(inc)
         return StepOutcome("open-loop", cfg.kpo, allocation_seconds=secs, event=event)
+
+    def _converged_command(
+        self, inc: np.ndarray, st: ModelState, d: np.ndarray, d_next: np.ndarray
+    ) -> np.ndarray:
+        """The robot's next input while lost in converge mode: eq. (25) (or its variant)."""
+        cfg = self.config
+        blend = blended_command if cfg.switch_blend == "paper" else feedforward_blended_command
+        command = blend(self.command, st.command, inc, cfg.p)
+        # the blend's step beyond the path's feed-forward Ĵ⁺ (d_{k+1} − d_k): at most the
+        # switch limit (in steady open loop that part is the model's catch-up, about 0)
+        along = pseudo_inverse(st.jacobian) @ (d_next - d)
+        extra, scaled = bounded_correction(
+            st.jacobian, command - self.command - along, switch_limit(cfg, d, d_next)
+        )
+        if scaled:
+            command = self.command + along + extra
+        if isinstance(self.allocator, BoundedAllocator):
+            lower, upper, _ = self.allocator.limits.bounds(self.n_actuators)
+            command = np.clip(command, lower, upper)
+        return command
 
 
 class ControllerOptions(TypedDict, total=False):
