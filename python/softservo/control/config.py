@@ -46,8 +46,9 @@ class ControllerConfig:
         (`laws.fade_in_gain`) instead of applying kp e_k at once.
     switch_bound : bool
         Bound each step of a switch's transition (beyond the paper, `softservo.control.
-        switching`): after a loss, the part of eq. (25)'s step beyond the model's increment;
-        after a return, controller 1's feedback kp e_k. Each is scaled down so that its
+        switching`): after a loss, the part of eq. (25)'s step beyond the path's feed-forward
+        Ĵ⁺ (d_{k+1} − d_k); after a return, controller 1's feedback kp e_k. Each is scaled
+        down so that its
         predicted effector motion stays within ``switch_step_limit``; where eq. (25) or the
         fade-in already stays within it, they run unchanged. False: eq. (25) and the fade
         alone.

@@ -5,11 +5,11 @@ eq. (25) closes the gap δ^s − δ between the model's input and the robot's; a
 controller 1's feedback −kp e corrects the error gathered in open loop. Both steps are
 geometric (a fraction p of the gap, a fraction of kp e), so the first one grows with the
 gap, that is with the model's open-loop error: a robot whose model is 5 mm off in open loop
-moves 2.5 mm in one period at p = 0.5, however p is tuned for the Diamond. Eq. (25) is
-meant to avoid such abrupt motion ("progressively switch"); the bound makes that hold
-whatever the gap: the part of a transition step beyond the motion the controller would make
-without a switch (the model's increment after a loss, the path's feed-forward after a
-return) is scaled down so that its predicted effector motion Ĵ r is at most the limit.
+moves 2.5 mm in one period at p = 0.5. Eq. (25) is there to avoid such abrupt motion at
+the switch (paper, section V); the bound makes that hold whatever the gap: the part r of a
+transition step beyond the path's own feed-forward (Ĵ⁺ (d_{k+1} − d_k) after a loss,
+d_{k+1} − d_k in controller 1's request after a return) is scaled down so that its
+predicted effector motion, Ĵ r or kp e_k, is at most the limit.
 The limit is the path's own step that period, ‖d_{k+1} − d_k‖ (a switch moves the robot
 no faster than the path does), and at least `MIN_SWITCH_STEP` (a point path has no step).
 Where the geometric step is within the limit the laws run unchanged.

@@ -517,10 +517,6 @@ def _settings(
         "p": config.p,
         "loss_mode": config.loss_mode,
         "switch_blend": config.switch_blend,
-        "switch_bound": config.switch_bound,
-        "switch_step_limit_mm": None
-        if config.switch_step_limit is None
-        else config.switch_step_limit * 1e3,
         "model_feedforward": config.model_feedforward,
         "allocation": chosen.allocation,
         "allocation_choice": chosen.reason,
