@@ -48,10 +48,9 @@ class ControllerConfig:
         Bound each step of a switch's transition (beyond the paper, `softservo.control.
         switching`): after a loss, the part of eq. (25)'s step beyond the path's feed-forward
         Ĵ⁺ (d_{k+1} − d_k); after a return, controller 1's feedback kp e_k. Each is scaled
-        down so that its
-        predicted effector motion stays within ``switch_step_limit``; where eq. (25) or the
-        fade-in already stays within it, they run unchanged. False: eq. (25) and the fade
-        alone.
+        down so that its predicted effector motion stays within ``switch_step_limit``; where
+        eq. (25) or the fade-in already stays within it, they run unchanged. False: eq. (25)
+        and the fade alone.
     switch_step_limit : float, optional
         That limit (m per period). None: the path's own step that period, ‖d_{k+1} − d_k‖,
         at least `switching.MIN_SWITCH_STEP`.

@@ -12,8 +12,8 @@ maps one measurement plus d_k, d_{k+1} to the next robot command and a `StepReco
   to the model's at rate p (eq. (25), ``loss_mode="converge"``) or keeps its closed-loop
   offset and follows the model's increments (``loss_mode="carry"``); when the markers
   return, the model's target is y again and controller 1 resumes, its feedback faded in at
-  rate p (``return_blend``). Both transitions move the robot, beyond what it would do without
-  the switch, by at most the path's step per period (``switch_bound``, `switching`).
+  rate p (``return_blend``). Both transitions move the robot, beyond the path's own
+  feed-forward, by at most the path's step per period (``switch_bound``, `switching`).
 """
 
 from __future__ import annotations
