@@ -224,6 +224,19 @@ def test_closed_loop_servoes_the_pneumatic_finger_within_0_3_mm(tmp_path):
     assert inputs.min() >= 0.0 and inputs.max() < 80e3  # pressures (Pa) within the bounds
 
 
+@pytest.mark.slow
+def test_switched_servoes_the_pneumatic_finger_within_0_3_mm_while_lost(tmp_path):
+    """The scene's loss mode (carry) keeps the closed loop's correction through a loss."""
+    from softservo.experiments import ExperimentSpec, run_experiment
+
+    spec = ExperimentSpec(controller="switched", steps=200, loss=((100, 160),))
+    result = run_experiment(spec, "pneunet", tmp_path / "run", progress=False, plots=False)
+    assert result.error == ""
+    s = result.summary
+    assert s["loss_mode"] == "carry" and s["lost_steps"] == 60
+    assert s["max_error_mm"] < 0.3 and s["max_error_mm_lost"] < 0.3
+
+
 def test_a_volume_controlled_cavity_in_a_scene(tmp_path):
     cavity = (
         '[[cavity]]\nname = "c"\nsurface = "SURFACE"\ncontrol = "volume"\n'

@@ -112,6 +112,7 @@ def test_same_scene_in_metres_gives_the_same_robot(box_scene, tmp_path):
         ("[gravity]", "[gravty]", r"unknown key 'gravty'"),
         ("max_displacement = 5.0", "max_displacement = 0.0", r"max_displacement must be > 0"),
         ("acceleration = [0.0, 0.0, -9.81]", "acceleration = [0.0, 0.0, nan]", "must hold finite numbers"),
+        ("[[effector]]", '[control]\nloss_mode = "hold"\n\n[[effector]]', r"box.toml:\d+: \[control\] loss_mode must be one of"),
     ],
 )  # fmt: skip
 def test_scene_mistakes_are_named(box_scene, old, new, message):
@@ -234,3 +235,16 @@ def test_every_scene_error_names_its_line(box_scene, old, new, where, message):
         softservo.load_scene(box_scene(BOX_SCENE.replace(old, new)))
     text = str(exc.value)
     assert where in text and message in text, text
+
+
+def test_the_control_tables_loss_mode_is_read(box_scene):
+    text = BOX_SCENE.replace("[[effector]]", '[control]\nloss_mode = "carry"\n\n[[effector]]')
+    assert softservo.read_scene(box_scene(text)).control_loss_mode == "carry"
+    assert softservo.read_scene(box_scene()).control_loss_mode is None
+
+
+def test_the_scenes_loss_modes_are_the_controllers():
+    from softservo.control.config import LOSS_MODES
+    from softservo.scene import SCENE_LOSS_MODES
+
+    assert tuple(SCENE_LOSS_MODES) == tuple(LOSS_MODES)

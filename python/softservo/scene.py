@@ -31,6 +31,9 @@ TOP_KEYS = (
 CAVITY_CONTROLS = ("pressure", "volume")
 LAWS = ("corotational", "neohookean")
 
+#: ``[control] loss_mode`` values: the switched controller's (softservo.control.LOSS_MODES).
+SCENE_LOSS_MODES = ("converge", "carry")
+
 
 @dataclass(frozen=True)
 class CableSpec:
@@ -157,6 +160,10 @@ class Scene:
     control_lift : float or None
         The default path's centre from the settled effector against gravity (m; ``[control]
         lift``, negative: with gravity); None: the lowest lift that passes the path check.
+    control_loss_mode : str or None
+        What the switched controller does while the markers are lost (``[control]
+        loss_mode``: "converge", eq. (25), or "carry", the closed-loop correction kept);
+        None: "converge".
     """
 
     name: str
@@ -186,6 +193,7 @@ class Scene:
     control_plane: str | None = None
     control_radius: float | None = None
     control_lift: float | None = None
+    control_loss_mode: str | None = None
     cavities: tuple[CavitySpec, ...] = ()
     fixed_parts: tuple[FixedPart, ...] = ()
     material_regions: tuple[MaterialRegion, ...] = ()
@@ -420,10 +428,12 @@ def _read_reduction(t: TableReader | None, path: Path) -> Path | None:
 def _read_control(t: TableReader | None, n_effectors: int, scale: float) -> dict[str, Any]:
     if t is None:
         return {}
-    t.reject_unknown(("axes", "allocation", "plane", "radius", "lift"))
+    t.reject_unknown(("axes", "allocation", "plane", "radius", "lift", "loss_mode"))
     out: dict[str, Any] = {}
     if t.has("allocation"):
         out["control_allocation"] = t.string("allocation", choices=("pinv", "qp", "auto"))
+    if t.has("loss_mode"):
+        out["control_loss_mode"] = t.string("loss_mode", choices=SCENE_LOSS_MODES)
     if t.has("plane"):
         out["control_plane"] = t.string("plane", choices=("xy", "yz", "xz"))
     if t.has("radius"):

@@ -231,3 +231,16 @@ def test_the_command_line_names_the_robot_keys_by_its_options():
     except ValueError as exc:
         text = error_text("run", exc)
     assert text.startswith("--rate sets the control rate of a --robot run (--realtime paces")
+
+
+def test_the_scenes_loss_mode_applies_where_the_controllers_is_not_set():
+    from softservo.control import ControllerConfig
+
+    pneunet = softservo.find_scene("pneunet")
+    assert pneunet.control_loss_mode == "carry"
+    assert ExperimentSpec().for_scene(pneunet).config.mode_while_lost == "carry"
+    paper = ExperimentSpec(config=ControllerConfig(loss_mode="converge")).for_scene(pneunet)
+    assert paper.config.mode_while_lost == "converge"  # set: the scene does not override
+    diamond = softservo.find_scene("diamond")
+    assert diamond.control_loss_mode is None
+    assert ExperimentSpec().for_scene(diamond).config.mode_while_lost == "converge"

@@ -194,3 +194,13 @@ def test_unknown_parameter_group(beam_path, beam_run, tmp_path, capsys) -> None:
         and "--fit" in err
         and "known: young_modulus, attach, spool, frame" in err
     )
+
+
+def test_written_scene_keeps_the_control_table(tmp_path) -> None:
+    """The pneumatic finger's [control] table (axes, radius, lift, loss mode) round-trips."""
+    scene = softservo.find_scene("pneunet")
+    back = softservo.read_scene(write_scene(scene, tmp_path / "again.toml", ["a header"]))
+    assert back.control_axes == scene.control_axes
+    assert back.control_radius == pytest.approx(scene.control_radius)
+    assert back.control_lift == pytest.approx(scene.control_lift)
+    assert back.control_loss_mode == scene.control_loss_mode == "carry"

@@ -150,9 +150,9 @@ def _add_controller_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--loss-mode",
         choices=LOSS_MODES,
-        default="converge",
+        default=None,
         help="while lost: converge to the model's input (paper) or carry the "
-        "closed-loop correction",
+        "closed-loop correction (default: the scene's [control] loss_mode, else converge)",
     )
     parser.add_argument(
         "--switch-blend",

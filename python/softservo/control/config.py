@@ -32,10 +32,13 @@ class ControllerConfig:
         Gain of the model's own loop towards d in open loop (Fig. 1, and while lost).
     p : float
         Blend rate in (0, 1) at each switch, eq. (25) (see `laws.blended_command`).
-    loss_mode : {"converge", "carry"}
+    loss_mode : {"converge", "carry"} or None
         While markers are lost: "converge" (the paper) moves the robot's input to the
         model's input at rate p; "carry" (beyond the paper) applies the model's increments
-        to the robot's own input, keeping the closed-loop correction gathered so far.
+        to the robot's own input, keeping the closed-loop correction gathered so far. None
+        (the default): the scene's ``[control] loss_mode`` where a run takes its defaults
+        from a scene (`ExperimentSpec.for_scene`), else "converge"; `mode_while_lost` is
+        the mode in force.
     switch_blend : {"paper", "feedforward"}
         The converge blend: "paper" is eq. (25) as printed, δ_{k+1} = δ_k + p (δ^s_k +
         Δδ^s_k − δ_k) (`laws.blended_command`); "feedforward" (beyond the paper) passes the
@@ -74,7 +77,7 @@ class ControllerConfig:
     kps: float = 0.5
     kpo: float = 0.5
     p: float = 0.5
-    loss_mode: str = "converge"
+    loss_mode: str | None = None
     switch_blend: str = "paper"
     return_blend: bool = True
     switch_bound: bool = True
@@ -98,7 +101,7 @@ class ControllerConfig:
             _checks.positive("kp_limit", self.kp_limit)
         if self.switch_step_limit is not None:
             _checks.positive("switch_step_limit", self.switch_step_limit)
-        if self.loss_mode not in LOSS_MODES:
+        if self.loss_mode is not None and self.loss_mode not in LOSS_MODES:
             raise ValueError(f"loss_mode must be one of {LOSS_MODES}, got {self.loss_mode!r}")
         if self.switch_blend not in SWITCH_BLENDS:
             raise ValueError(
@@ -113,10 +116,19 @@ class ControllerConfig:
             raise ValueError("adaptive_gain must be an AdaptiveGain or None")
 
     @property
+    def mode_while_lost(self) -> str:
+        """The loss mode in force: `loss_mode`, "converge" when it is None.
+
+        >>> ControllerConfig().mode_while_lost, ControllerConfig(loss_mode="carry").mode_while_lost
+        ('converge', 'carry')
+        """
+        return self.loss_mode or "converge"
+
+    @property
     def is_paper_law(self) -> bool:
         """True when no option beyond the paper is on (the switch bound counts as one)."""
         return (
-            self.loss_mode == "converge"
+            self.mode_while_lost == "converge"
             and not self.switch_bound
             and self.switch_blend == "paper"
             and self.model_feedforward == "none"

@@ -348,7 +348,7 @@ class SwitchedController(Controller):
             # are the robot's, without the model's own catch-up towards d. The robot now is
             # predicted from the last reading y_L and the input sent since: y_L + Ĵ (δ − δ_L).
             self._carry_offset = np.zeros_like(d)
-            if cfg.loss_mode == "carry" and self._last_seen is not None:
+            if cfg.mode_while_lost == "carry" and self._last_seen is not None:
                 y_seen, cmd_seen, jac_seen = self._last_seen
                 robot_now = y_seen + jac_seen @ (self.command - cmd_seen)
                 self._carry_offset = st.effector - robot_now
@@ -356,7 +356,7 @@ class SwitchedController(Controller):
         self._since_return = None
         offset = self._carry_offset
         inc, secs = self._model_open_loop(d + offset, d_next + offset)
-        if cfg.loss_mode == "converge":
+        if cfg.mode_while_lost == "converge":
             self.command = self._converged_command(inc, st, d, d_next)
         else:
             self.command = self.command + inc

@@ -15,7 +15,7 @@ import datetime as _dt
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager, nullcontext
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -270,6 +270,7 @@ def _prepare(
         model = SelectedModel(model, chosen.trajectory.axes)
         side.select(chosen.trajectory.axes)
     warnings += side.gain_warnings(spec, model, say)
+    spec = replace(spec, config=resolved.config)  # the scene's loss mode where none is set
     return _Prepared(
         spec, scene, side, model_choice, chosen, model, solving_model, ranges, warnings
     )
@@ -515,7 +516,7 @@ def _settings(
         "kps": config.kps,
         "kpo": config.kpo,
         "p": config.p,
-        "loss_mode": config.loss_mode,
+        "loss_mode": config.mode_while_lost,
         "switch_blend": config.switch_blend,
         "model_feedforward": config.model_feedforward,
         "allocation": chosen.allocation,

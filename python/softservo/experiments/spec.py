@@ -317,7 +317,8 @@ class ExperimentSpec:
     def for_scene(self, scene: Scene) -> ExperimentSpec:
         """The spec with the scene's ``[control]`` defaults filled in where it leaves them open.
 
-        The allocation (``[control] allocation``, else ``"auto"``), the servoed axes
+        The allocation (``[control] allocation``, else ``"auto"``), the loss mode where the
+        controller's is not set (``[control] loss_mode``), the servoed axes
         (``[control] axes``; empty: all) and the path's size, plane and lift
         (`TrajectorySpec.for_scene`).
 
@@ -332,7 +333,10 @@ class ExperimentSpec:
         if path.axes is None:
             path = replace(path, axes=tuple(scene.control_axes))
         allocation = self.allocation or scene.control_allocation or "auto"
-        return replace(self, allocation=allocation, trajectory=path)
+        config = self.config
+        if config.loss_mode is None and scene.control_loss_mode:
+            config = replace(config, loss_mode=scene.control_loss_mode)
+        return replace(self, allocation=allocation, trajectory=path, config=config)
 
     @property
     def metric_start(self) -> int:

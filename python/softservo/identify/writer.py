@@ -146,6 +146,10 @@ def _control(scene: Scene) -> dict[str, Any]:
         out["plane"] = scene.control_plane
     if scene.control_radius is not None:
         out["radius"] = scene.control_radius / scene.unit_scale
+    if scene.control_lift is not None:
+        out["lift"] = scene.control_lift / scene.unit_scale
+    if scene.control_loss_mode:
+        out["loss_mode"] = scene.control_loss_mode
     return out
 
 
