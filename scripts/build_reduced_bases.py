@@ -4,18 +4,24 @@
     .venv/bin/python scripts/build_reduced_bases.py                 # every built-in robot
     .venv/bin/python scripts/build_reduced_bases.py diamond finger  # some of them
     .venv/bin/python scripts/build_reduced_bases.py --check         # fingerprints only
+    .venv/bin/python scripts/build_reduced_bases.py --held-out 32   # shipped files' accuracy
 
 Each basis is built by `softservo.reduction.reduce_scene` from the built-in scene with the
 settings below (those of ``softservo reduce`` by default: 40 samples, the modes chosen by
-the Jacobian check) and written, compressed, to ``meshes/reduced/NAME.npz``, where a
-hardware run with the model order ``auto`` finds it. A basis is not written, and the script
-says why and exits with status 1, when the file would exceed ``--max-mb`` (the package
-ships only small files) or when more than `MAX_FAILED_FRACTION` of the samples found no
-equilibrium (the Trunk: its 8-cable box [0, max_displacement] mostly folds the body, 39 of
-40 samples failed, and a basis from the one left was 11-56 mm off the full model).
+the Jacobian check; `SHIPPED_OPTIONS` for a robot that needs others) and written, compressed,
+to ``meshes/reduced/NAME.npz``, where a hardware run with the model order ``auto`` finds
+it. A basis is not written, and the script says why and exits with status 1, when the file
+would exceed ``--max-mb`` (the package ships only small files) or when more than
+`MAX_FAILED_FRACTION` of the samples found no equilibrium.
+
+The Trunk samples the box of cable tensions [0, max_tension] instead of the displacement
+box: 39 of 40 commands of its 8-cable box [0, max_displacement] fold the body (two
+attachments of a cable meet; docs/reduction.md, "The Trunk").
 
 ``--check`` builds nothing: it compares every shipped file's fingerprint with its scene's
 (every shipped file by default) and exits with status 1 naming each stale or missing one.
+``--held-out N`` builds nothing either: it compares each shipped basis with the full model at
+N points of the workspace it sampled that its training never saw (`held_out_errors`).
 """
 
 from __future__ import annotations
@@ -29,8 +35,11 @@ import numpy as np
 
 import softservo
 from softservo.builtin import BUILTIN_SCENES, meshes_dir
+from softservo.reduction import load_reduced
 from softservo.reduction.build import DEFAULT_SAMPLES, ReduceOptions, reduce_scene
-from softservo.reduction.shipped import SHIPPED_FOLDER, match_basis
+from softservo.reduction.held_out import held_out_errors
+from softservo.reduction.shipped import HELD_OUT_SEED, SHIPPED_FOLDER, SHIPPED_OPTIONS, match_basis
+from softservo.robot import Robot
 
 #: Largest file shipped (MB, compressed).
 DEFAULT_MAX_MB = 3.0
@@ -53,6 +62,26 @@ def check(names: list[str]) -> int:
             print(f"{name}: {path.name} is stale (different {', '.join(match.differs)})")
             bad += 1
     return 1 if bad else 0
+
+
+def held_out(names: list[str], n: int) -> int:
+    for name in names:
+        scene = softservo.find_scene(name)
+        path = meshes_dir() / SHIPPED_FOLDER / f"{name}.npz"
+        reduced = load_reduced(scene, path)
+        tension = reduced.basis.info.get("max_tension")
+        t0 = time.perf_counter()
+        err = held_out_errors(Robot(scene), reduced, n, HELD_OUT_SEED, tension)
+        e_mm, j_pc = err.effector_error * 1e3, err.j_error * 100
+        box = "the box" if tension is None else f"the box within {tension:g} N"
+        print(
+            f"{name}: {len(e_mm)} held-out points ({box}; {err.failed} without equilibrium, "
+            f"{err.reduced_failed} reduced failed, {time.perf_counter() - t0:.0f} s): effector "
+            f"median {np.median(e_mm):.3f} mm, max {e_mm.max():.3f} mm; "
+            f"J median {np.median(j_pc):.2f}%, max {j_pc.max():.2f}%",
+            flush=True,
+        )
+    return 0
 
 
 def build(name: str, options: ReduceOptions, max_mb: float) -> bool:
@@ -79,24 +108,36 @@ def build(name: str, options: ReduceOptions, max_mb: float) -> bool:
     return True
 
 
+def robot_options(name: str, samples: int | None) -> ReduceOptions:
+    """The options of robot `name`'s basis (`samples`, when given, overrides its count)."""
+    settings = {"samples": DEFAULT_SAMPLES, **SHIPPED_OPTIONS.get(name, {})}
+    if samples is not None:
+        settings["samples"] = samples
+    return ReduceOptions(**settings)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", help=f"built-in robots ({', '.join(BUILTIN_SCENES)})")
     parser.add_argument("--check", action="store_true", help="compare fingerprints only")
-    parser.add_argument("--samples", type=int, default=DEFAULT_SAMPLES)
+    parser.add_argument(
+        "--samples", type=int, help=f"default {DEFAULT_SAMPLES} (or SHIPPED_OPTIONS)"
+    )
     parser.add_argument("--max-mb", type=float, default=DEFAULT_MAX_MB)
+    parser.add_argument("--held-out", type=int, default=0, metavar="N", help="accuracy only")
     args = parser.parse_args()
     shipped = [
         n for n in sorted(BUILTIN_SCENES) if (meshes_dir() / SHIPPED_FOLDER / f"{n}.npz").is_file()
     ]
-    names = args.names or (shipped if args.check else sorted(BUILTIN_SCENES))
+    names = args.names or (shipped if args.check or args.held_out else sorted(BUILTIN_SCENES))
     unknown = [name for name in names if name not in BUILTIN_SCENES]
     if unknown:
         parser.error(f"not a built-in robot: {', '.join(unknown)}")
     if args.check:
         return check(names)
-    options = ReduceOptions(samples=args.samples)
-    written = [build(name, options, args.max_mb) for name in names]
+    if args.held_out:
+        return held_out(names, args.held_out)
+    written = [build(name, robot_options(name, args.samples), args.max_mb) for name in names]
     return 0 if all(written) else 1
 
 

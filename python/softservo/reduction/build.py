@@ -72,6 +72,11 @@ class ReduceOptions:
     j_tol: float = DEFAULT_J_TOL
     #: With a fixed `modes`: measure its Galerkin J error at the training states (info).
     check_compliance: bool = True
+    #: None: sample the box [0, max_displacement]. A tension (N): its part whose equilibria
+    #: keep every cable within it (a command beyond is pulled back along its ray from zero,
+    #: `sampling.Continuation.reach`): for a robot whose box mostly has no equilibrium
+    #: (docs/reduction.md, "The Trunk").
+    max_tension: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("modes", "max_modes"):
@@ -82,6 +87,8 @@ class ReduceOptions:
             raise SettingError("faces", f"must be >= 0, got {self.faces}")
         if not self.j_tol > 0:
             raise SettingError("j_tol", f"must be > 0, got {self.j_tol}")
+        if self.max_tension is not None and not 0 < self.max_tension < float("inf"):
+            raise SettingError("max_tension", f"must be > 0 and finite, got {self.max_tension}")
 
 
 def pod_basis(
@@ -435,4 +442,5 @@ def options_info(options: ReduceOptions) -> dict:
         "modes_asked": "auto" if options.modes is None else int(options.modes),
         "max_modes": int(options.max_modes),
         "j_tol": float(options.j_tol),
+        "max_tension": None if options.max_tension is None else float(options.max_tension),
     }

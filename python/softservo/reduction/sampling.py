@@ -6,6 +6,13 @@ points inside) and visited along a
 nearest-neighbour path so that every solve starts near its solution. At each equilibrium we
 keep the node displacements and the static responses K⁻¹Haᵀ to unit cable tensions (the
 directions Waa, Wea and J are made of), which the reduced basis must contain.
+
+A command that fails from the last state is retried from the nearest converged sample. With
+``max_tension``, the workspace is the part of the box the cables reach with bounded tensions:
+a command whose equilibrium needs more (or has none) is pulled back along its ray from the
+zero command to the last point that has one within the bound (`Continuation.reach`). A robot
+whose box mostly has no equilibrium is sampled that way (the Trunk: its eight cables pulled
+together fold the body).
 """
 
 from __future__ import annotations
@@ -117,41 +124,132 @@ def free_vector(dof_index: np.ndarray, node_values: np.ndarray, n_free: int) -> 
     return out
 
 
+#: Halvings of the ray when a command is pulled back to the tension-feasible part of the box:
+#: the point kept lies within 1/64 of the ray's length of that part's boundary.
+PULL_BACK_HALVINGS = 6
+
+
+class Continuation:
+    """Equilibria at displacement commands, each reached from a converged neighbour.
+
+    A command that fails from the last state is retried from the nearest kept sample (its
+    node positions restored, then its command). With `max_tension`, a command whose
+    equilibrium is not found or needs a cable tension above it is pulled back (`reach`).
+    The robot must be at its zero command (`Robot.reset`): the rays start there.
+    """
+
+    def __init__(self, robot: Robot, scale: np.ndarray, max_tension: float | None = None) -> None:
+        self.robot = robot
+        self.apply = robot.set_cable_displacement
+        self.scale = scale
+        self.max_tension = max_tension
+        self.rest = np.array(robot.node_positions(), copy=True)
+        self.points: list[np.ndarray] = []
+        self.positions: list[np.ndarray] = []
+
+    def solve(self, point: np.ndarray) -> bool:
+        """Reach the equilibrium at `point` and keep it; False (robot at a kept state) if none."""
+        ok = self._attempt(point)
+        if ok:
+            self._record(point)
+        return ok
+
+    def reach(self, point: np.ndarray) -> np.ndarray | None:
+        """The command kept for `point`: itself, or pulled back along its ray; None if neither.
+
+        Without `max_tension` this is `solve`. With it, a command whose equilibrium fails or
+        has a tension above the bound is replaced by t·point, t the largest of a bisection on
+        (0, 1] (`PULL_BACK_HALVINGS`) whose equilibrium has every tension within the bound,
+        each trial solved from the last feasible one on the ray (the zero command first).
+        """
+        if self._attempt(point) and self._feasible():
+            self._record(point)
+            return point
+        if self.max_tension is None:
+            return None
+        lo, hi, lo_x = 0.0, 1.0, self.rest
+        for _ in range(PULL_BACK_HALVINGS):
+            mid = 0.5 * (lo + hi)
+            if self._restore(lo_x, lo * point) and self._tried(mid * point):
+                lo, lo_x = mid, np.array(self.robot.node_positions(), copy=True)
+            else:
+                hi = mid
+        if lo == 0.0 or not self._restore(lo_x, lo * point):
+            return None
+        self._record(lo * point)
+        return lo * point
+
+    def _attempt(self, point: np.ndarray) -> bool:
+        if self._tried(point, feasible=False):
+            return True
+        return bool(self.points) and self._from_nearest(point)
+
+    def _tried(self, point: np.ndarray, feasible: bool = True) -> bool:
+        try:
+            self.apply(point)
+        except FemError:
+            return False
+        return self._feasible() if feasible else True
+
+    def _feasible(self) -> bool:
+        if self.max_tension is None:
+            return True
+        return float(np.max(self.robot.cable_tension()[: self.robot.n_cables])) <= self.max_tension
+
+    def _restore(self, positions: np.ndarray, command: np.ndarray) -> bool:
+        try:
+            self.robot.workspace.positions = positions
+            self.apply(command)  # back on that equilibrium (about one iteration)
+        except FemError:
+            return False
+        return True
+
+    def _record(self, point: np.ndarray) -> None:
+        self.points.append(np.array(point, copy=True))
+        self.positions.append(np.array(self.robot.node_positions(), copy=True))
+
+    def _from_nearest(self, point: np.ndarray) -> bool:
+        dist = [np.linalg.norm((p - point) / self.scale) for p in self.points]
+        k = int(np.argmin(dist))
+        return self._restore(self.positions[k], self.points[k]) and self._tried(point, False)
+
+
 def sample_workspace(
     robot: Robot,
     commands: np.ndarray,
     progress: Callable[[int, int], None] | None = None,
+    max_tension: float | None = None,
 ) -> Snapshots:
     """Solve the full model at every command (in path order); keep the snapshots.
 
-    Commands the full model cannot solve are skipped and counted; the robot restarts from
-    its gravity-settled shape after one.
+    Parameters
+    ----------
+    robot : Robot
+        The full-order robot (its state changes).
+    commands : numpy.ndarray
+        (S, n_cables) cable displacements (m).
+    progress : callable, optional
+        ``progress(done, total)`` after each kept command.
+    max_tension : float, optional
+        A bound on every cable's tension (N): a command beyond it is pulled back along its
+        ray from the zero command (`Continuation.reach`), and the snapshot is taken there.
+
+    Commands the full model cannot solve, from the last state nor from the nearest kept
+    sample (nor, with `max_tension`, at any point of their ray), are skipped and counted.
     """
-    model, ws = robot.model, robot.workspace
-    dof = np.asarray(model.dof_index)
-    rest = np.asarray(model.rest_positions)
-    n_free = int(model.n_free)
+    dof = np.asarray(robot.model.dof_index)
+    rest = np.asarray(robot.model.rest_positions)
     kept: dict[str, list] = {k: [] for k in ("cmd", "u", "y", "e", "t")}
-    failed = 0
     robot.reset()
-    for i, cmd in enumerate(nearest_neighbour_path(commands)):
-        try:
-            robot.set_cable_displacement(cmd)
-        except FemError:
+    limits = np.max(np.abs(commands), axis=0) if len(commands) else np.ones(robot.n_cables)
+    solver = Continuation(robot, np.where(limits > 0, limits, 1.0), max_tension)
+    failed = 0
+    for i, point in enumerate(nearest_neighbour_path(commands)):
+        cmd = solver.reach(point)
+        if cmd is None:
             failed += 1
-            robot.reset()
             continue
-        ws.refactorize()
-        hat = np.asarray(ws.cable_projection)
-        kept["cmd"].append(cmd.copy())
-        kept["u"].append(free_vector(dof, robot.node_positions() - rest, n_free))
-        kept["y"].append(
-            np.stack(
-                [ws.factor_solve(np.ascontiguousarray(hat[:, c])) for c in range(hat.shape[1])]
-            )
-        )
-        kept["e"].append(robot.effector_position().copy())
-        kept["t"].append(robot.cable_tension().copy())
+        _keep(robot, cmd, dof, rest, kept)
         if progress is not None:
             progress(i + 1, len(commands))
     if not kept["cmd"]:
@@ -164,3 +262,18 @@ def sample_workspace(
         tensions=np.array(kept["t"]),
         failed=failed,
     )
+
+
+def _keep(robot: Robot, cmd: np.ndarray, dof: np.ndarray, rest: np.ndarray, kept: dict) -> None:
+    """Append the robot's equilibrium (at command `cmd`) to the snapshot lists."""
+    ws = robot.workspace
+    ws.refactorize()
+    hat = np.asarray(ws.cable_projection)
+    n_free = int(robot.model.n_free)
+    kept["cmd"].append(np.array(cmd, dtype=np.float64))
+    kept["u"].append(free_vector(dof, robot.node_positions() - rest, n_free))
+    kept["y"].append(
+        np.stack([ws.factor_solve(np.ascontiguousarray(hat[:, c])) for c in range(hat.shape[1])])
+    )
+    kept["e"].append(robot.effector_position().copy())
+    kept["t"].append(robot.cable_tension().copy())

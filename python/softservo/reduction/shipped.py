@@ -20,6 +20,14 @@ from softservo.toml_check import SceneError
 SHIPPED_FOLDER = "reduced"
 #: The command that rebuilds a shipped basis (NAME: the built-in scene).
 REBUILD_COMMAND = "python scripts/build_reduced_bases.py {name}"
+#: The `ReduceOptions` a shipped basis is built with where they differ from the defaults.
+#: The Trunk samples cable tensions, not displacements: most of its 8-cable displacement box
+#: folds the body (docs/reduction.md, "The Trunk").
+SHIPPED_OPTIONS: dict[str, dict[str, float | int]] = {
+    "trunk": {"max_tension": 2.0, "samples": 40},
+}
+#: Seed of the points a shipped basis is checked at (its training uses seed 0).
+HELD_OUT_SEED = 1000
 
 
 def shipped_basis_path(name: str) -> Path | None:

@@ -30,7 +30,7 @@ from softservo.toml_check import SceneError
 
 SNAPSHOT_FORMAT = "softservo-snapshots-1"
 #: The sampling settings a file must match (`ReduceOptions` fields).
-SAMPLING_KEYS = ("samples", "seed", "corners", "faces")
+SAMPLING_KEYS = ("samples", "seed", "corners", "faces", "max_tension")
 ARRAYS = ("commands", "displacements", "responses", "effectors", "tensions")
 
 
@@ -49,7 +49,7 @@ def save_snapshots(
     path = npz_path(path)
     meta = {
         "fingerprint": fingerprint,
-        "sampling": {k: sampling[k] for k in SAMPLING_KEYS},
+        "sampling": {k: sampling.get(k) for k in SAMPLING_KEYS},
         "failed": int(snap.failed),
         "sample_seconds": float(sample_seconds),
     }
@@ -99,9 +99,9 @@ def load_snapshots(
             f"(different {', '.join(bad)}); give another {{snapshots}} file or delete this one",
         )
     differ = [
-        f"{k} {found.get(k)!r} (asked {sampling[k]!r})"
+        f"{k} {found.get(k)!r} (asked {sampling.get(k)!r})"
         for k in SAMPLING_KEYS
-        if found.get(k) != sampling[k]
+        if found.get(k) != sampling.get(k)
     ]
     if differ:
         raise SnapshotMismatchError.naming(
@@ -110,6 +110,28 @@ def load_snapshots(
             "give the same {samples}, {faces} and {seed} or another {snapshots} file",
         )
     return snap, seconds
+
+
+def sample_options(
+    robot: Robot,
+    options: Any,
+    seed: int,
+    progress: Callable[[int, int], None] | None = None,
+) -> Snapshots:
+    """Sample the workspace `options` describe (a `ReduceOptions`) with `seed`.
+
+    The box of cable displacements [0, max_displacement]; with ``options.max_tension`` its
+    part the cables reach within that tension (`sampling.sample_workspace`).
+    """
+    points = workspace_commands(
+        robot.max_displacement,
+        options.samples,
+        seed,
+        robot.cable_names,
+        options.corners,
+        options.faces,
+    )
+    return sample_workspace(robot, points, progress, getattr(options, "max_tension", None))
 
 
 def sampled_snapshots(
@@ -144,15 +166,7 @@ def sampled_snapshots(
         snap, seconds = load_snapshots(npz_path(path), fingerprint, sampling, label)
         return snap, seconds, True
     t0 = time.perf_counter()
-    commands = workspace_commands(
-        robot.max_displacement,
-        options.samples,
-        options.seed,
-        robot.cable_names,
-        options.corners,
-        options.faces,
-    )
-    snap = sample_workspace(robot, commands, progress)
+    snap = sample_options(robot, options, options.seed, progress)
     seconds = time.perf_counter() - t0
     if path is not None:
         save_snapshots(path, snap, fingerprint, sampling, seconds)
