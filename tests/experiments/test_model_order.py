@@ -41,15 +41,15 @@ def _copy_of_diamond(
     return softservo.find_scene(path)
 
 
-#: The built-in robots with a shipped basis (the Trunk's command box mostly folds the body:
-#: its samples find no equilibrium, and scripts/build_reduced_bases.py refuses it).
-SHIPPED = ("diamond", "finger")
+#: The built-in robots with a shipped basis.
+SHIPPED = ("diamond", "finger", "trunk")
 
 
 def test_which_built_in_robots_ship_a_basis():
     assert {n for n in BUILTIN_SCENES if shipped_basis_path(n) is not None} == set(SHIPPED)
-    choice = choose_model(softservo.find_scene("trunk"), "auto", hardware=True)
-    assert choice.order == "full" and "no reduced basis" in choice.why
+    for name in set(BUILTIN_SCENES) - set(SHIPPED):
+        choice = choose_model(softservo.find_scene(name), "auto", hardware=True)
+        assert choice.order == "full" and "no reduced basis" in choice.why
 
 
 @pytest.mark.parametrize("name", SHIPPED)
