@@ -9,7 +9,7 @@ On the scene's simulated robot made stiffer and offset (``--modulus-scale 1.3
 2. ``softservo identify`` on it (default groups, the last 20% of the run for validation);
 3. held-out runs with the scene's model and with the calibrated one (``--model``): an
    open-loop circle, and the switched controller on the paper's circle with its loss
-   schedule, with eq. (25)'s blend and with the feed-forward one.
+   schedule, with eq. (25)'s blend, with the feed-forward one and in carry mode.
 
 It prints the identification's table figures and, per held-out run, robot − desired
 (mean; for the switched run also while the markers are lost) and model − robot, before and
@@ -37,6 +37,7 @@ HELD_OUT = {
     "circle": ["--controller", "open-loop"],
     "switched": ["--controller", "switched"],
     "switched_ff": ["--controller", "switched", "--switch-blend", "feedforward"],
+    "switched_carry": ["--controller", "switched", "--loss-mode", "carry"],
 }
 KEYS = ("mean_error_mm", "max_error_mm", "model_mean_error_mm", "mean_error_mm_lost")
 
@@ -54,9 +55,9 @@ def cli_json(args: list[str]) -> dict:
 
 def procedure(scene: str, folder: Path, quick: bool) -> dict:
     """Record, identify, run held out; every summary."""
-    steps = {"excite": 230, "period": 191, "circle": 300, "switched": 700, "switched_ff": 700}
+    steps = {"excite": 230, "period": 191, "circle": 300, "switched": 700}
     if quick:  # one short period of the excitation
-        steps = {"excite": 60, "period": 36, "circle": 40, "switched": 60, "switched_ff": 60}
+        steps = {"excite": 60, "period": 36, "circle": 40, "switched": 60}
     runs = folder / "runs"
     t0 = time.perf_counter()
     record = ["run", scene, "--controller", "open-loop", *ROBOT]
@@ -69,7 +70,7 @@ def procedure(scene: str, folder: Path, quick: bool) -> dict:
     for name, controller in HELD_OUT.items():
         for label, extra in (("scene", []), ("calibrated", ["--model", str(cal)])):
             held[f"{name}_{label}"] = cli_json(
-                ["run", scene, *controller, *ROBOT, "--steps", str(steps[name]),
+                ["run", scene, *controller, *ROBOT, "--steps", str(steps[name.split("_")[0]]),
                  "--out", str(runs / f"{name}-{label}"), *extra]
             )  # fmt: skip
     return {"identify": ident, "held_out": held, "wall_s": time.perf_counter() - t0}

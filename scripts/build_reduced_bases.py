@@ -11,12 +11,17 @@ settings below (those of ``softservo reduce`` by default: 40 samples, the modes 
 the Jacobian check; `SHIPPED_OPTIONS` for a robot that needs others) and written, compressed,
 to ``meshes/reduced/NAME.npz``, where a hardware run with the model order ``auto`` finds
 it. A basis is not written, and the script says why and exits with status 1, when the file
-would exceed ``--max-mb`` (the package ships only small files) or when more than
-`MAX_FAILED_FRACTION` of the samples found no equilibrium.
+would exceed ``--max-mb`` (the package ships only small files), when more than
+`MAX_FAILED_FRACTION` of the samples found no equilibrium, or when at `HELD_OUT_POINTS`
+held-out commands its J is farther than `MAX_HELD_OUT_J_ERROR` from the full model's (a
+hardware run on ``auto`` takes a shipped basis, so it must be as good as the full model
+for the controllers).
 
-The Trunk samples the box of cable tensions [0, max_tension] instead of the displacement
-box: 39 of 40 commands of its 8-cable box [0, max_displacement] fold the body (two
-attachments of a cable meet; docs/reduction.md, "The Trunk").
+The Trunk's commands are pulled back to the part of its box within a tension bound
+(`SHIPPED_OPTIONS`): most commands of its 8-cable box [0, max_displacement] fold the body
+(two attachments of a cable meet; docs/reduction.md, "The Trunk"). Its basis builds, but its
+J is not within the bound (the Trunk's cable compliance is ill-conditioned), so it is not
+written.
 
 ``--check`` builds nothing: it compares every shipped file's fingerprint with its scene's
 (every shipped file by default) and exits with status 1 naming each stale or missing one.
@@ -29,7 +34,9 @@ from __future__ import annotations
 import argparse
 import io
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -45,6 +52,10 @@ from softservo.robot import Robot
 DEFAULT_MAX_MB = 3.0
 #: Largest fraction of the samples allowed to find no equilibrium.
 MAX_FAILED_FRACTION = 0.1
+#: Held-out commands a basis is checked at before it is written, and the largest relative
+#: error of its J there (the shipped Diamond's and Finger's: 0.64% and 2.18% at most).
+HELD_OUT_POINTS = 8
+MAX_HELD_OUT_J_ERROR = 0.05
 
 
 def check(names: list[str]) -> int:
@@ -100,6 +111,20 @@ def build(name: str, options: ReduceOptions, max_mb: float) -> bool:
         return False
     if size_mb > max_mb:
         print(f"{name}: {size_mb:.2f} MB ({what}) exceeds {max_mb:g} MB: not written")
+        return False
+    with tempfile.TemporaryDirectory() as tmp:  # the basis as a file, loaded as a run would
+        candidate = Path(tmp) / f"{name}.npz"
+        candidate.write_bytes(buffer.getvalue())
+        reduced = load_reduced(scene, candidate)
+        err = held_out_errors(
+            Robot(scene), reduced, HELD_OUT_POINTS, HELD_OUT_SEED, options.max_tension
+        )
+    if err.j_error.size == 0 or err.j_error.max() > MAX_HELD_OUT_J_ERROR:
+        worst = f"{err.j_error.max() * 100:.1f}%" if err.j_error.size else "no point solved"
+        print(
+            f"{name}: J at {HELD_OUT_POINTS} held-out commands up to {worst} from the full "
+            f"model's (more than {MAX_HELD_OUT_J_ERROR * 100:g}%; {what}): not written"
+        )
         return False
     path = meshes_dir() / SHIPPED_FOLDER / f"{name}.npz"
     path.parent.mkdir(parents=True, exist_ok=True)

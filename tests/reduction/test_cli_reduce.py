@@ -100,7 +100,10 @@ def test_an_unbounded_cable_is_named():
         reduce_scene(replace(scene, cables=tuple(cables)))
 
 
-def test_the_hint_for_a_built_in_scene_does_not_point_into_the_package(tmp_path, capsys):
+def test_the_hint_for_a_built_in_scene_does_not_point_into_the_package(
+    tmp_path, capsys, monkeypatch
+):
+    monkeypatch.setenv("COLUMNS", "1000")  # a long temporary path stays on one line
     out = tmp_path / "small.npz"
     assert main(["reduce", "diamond", "--out", str(out), "--samples", "6", "--modes", "6"]) == 0
     hint = " ".join(capsys.readouterr().out.split())
