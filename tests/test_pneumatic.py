@@ -64,14 +64,20 @@ def test_the_builtin_pneumatic_finger_bends_as_pressure_rises():
         robot.set_cavity_pressure(np.array([90e3]))
 
 
-def test_softrobots_pneunet_finger_loads_and_bends(shared_dir, tmp_path):
+@pytest.fixture
+def sofa_pneunet(shared_dir, tmp_path):
+    """SoftRobots' PneunetGripper finger as a scene file in the documented keys."""
     mesh = shared_dir / "meshes" / "pneunetCutCoarse.vtk"
     surface = shared_dir / "meshes" / "pneunetCavityCut.stl"
     if not (mesh.is_file() and surface.is_file()):
         pytest.skip("SoftRobots' PneunetGripper files are not in ../shared/meshes")
     path = tmp_path / "pneunet_sofa.toml"
     path.write_text(SOFA_PNEUNET.format(mesh=mesh, surface=surface))
-    robot = softservo.load_scene(path)
+    return path
+
+
+def test_softrobots_pneunet_finger_loads_and_bends(sofa_pneunet):
+    robot = softservo.load_scene(sofa_pneunet)
     stiff = robot.model.element_stiffness
     assert set(np.unique(stiff)) == {1.0, 4.0} and 20 < (stiff == 4.0).sum() < 400
     v0 = robot.model.cavity_rest_volumes[0]
@@ -87,16 +93,10 @@ def test_softrobots_pneunet_finger_loads_and_bends(shared_dir, tmp_path):
     assert abs(bend[-1] - bend[0]) > 1e-3
 
 
-def test_softrobots_pneunet_finger_benchmarks(shared_dir, tmp_path, capsys):
+def test_softrobots_pneunet_finger_benchmarks(sofa_pneunet, capsys):
     from softservo.cli import main
 
-    mesh = shared_dir / "meshes" / "pneunetCutCoarse.vtk"
-    surface = shared_dir / "meshes" / "pneunetCavityCut.stl"
-    if not (mesh.is_file() and surface.is_file()):
-        pytest.skip("SoftRobots' PneunetGripper files are not in ../shared/meshes")
-    path = tmp_path / "pneunet_sofa.toml"
-    path.write_text(SOFA_PNEUNET.format(mesh=mesh, surface=surface))
-    argv = ["bench", str(path), "--json", "--steps", "2", "--warmup", "0"]
+    argv = ["bench", str(sofa_pneunet), "--json", "--steps", "2", "--warmup", "0"]
     assert main([*argv, "--policies", "every_iteration"]) == 0
     result = json.loads(capsys.readouterr().out)
     (cavity,) = result["inputs"]

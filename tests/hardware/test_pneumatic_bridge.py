@@ -19,6 +19,8 @@ from softservo.hardware.serial_bridge import (
     encode_packet,
 )
 
+from .test_safety import StillMarkers
+
 BRIDGE = """\
 length_unit = "mm"
 [actuators]
@@ -132,29 +134,13 @@ def test_the_bytes_of_a_mixed_packet_and_the_boards_reading(tmp_path):
     assert list(pending) == list(packet[:2])
 
 
-class StillMarkers:
-    def open(self) -> None:
-        pass
-
-    def mark(self) -> None:
-        pass
-
-    def read(self, wait_s=0.0):
-        from softservo.hardware.markers import MarkerReading
-
-        return MarkerReading(np.array([-0.098, -0.007, 0.0]), True, 0.001, 1)
-
-    def close(self) -> None:
-        pass
-
-
 def test_pressure_is_clamped_to_rate_and_range_and_vented_at_shutdown(tmp_path, pneunet):
     from softservo.hardware.robot import HardwareRobot
 
     link = PtyLink()
     try:
         robot_file = read_robot_file(write(tmp_path, BRIDGE.format(port=link.path)))
-        robot = HardwareRobot(robot_file, pneunet, None, StillMarkers(), False)
+        robot = HardwareRobot(robot_file, pneunet, None, StillMarkers((-0.098, -0.007, 0.0)), False)
         assert robot.n_actuators == 1 and robot.cable_names == ["chambers"]
         robot.bus = SerialBridge(robot.settings)
         robot.open()

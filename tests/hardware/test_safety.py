@@ -57,7 +57,10 @@ def test_serial_bridge_sends_header_then_one_byte_per_cable():
 
 
 class StillMarkers:
-    """A marker source that always sees the effector at one place."""
+    """A marker source that always sees the effector at one place (``position``, m)."""
+
+    def __init__(self, position=(0.0, 0.0, 0.1)) -> None:
+        self.position = np.array(position, dtype=float)
 
     def open(self) -> None:
         pass
@@ -68,7 +71,7 @@ class StillMarkers:
     def read(self, wait_s=0.0):
         from softservo.hardware.markers import MarkerReading
 
-        return MarkerReading(np.array([0.0, 0.0, 0.1]), True, 0.001, 1)
+        return MarkerReading(self.position.copy(), True, 0.001, 1)
 
     def close(self) -> None:
         pass
