@@ -104,3 +104,15 @@ def test_limit_helpers():
     r, scaled = bounded_correction(jac, np.array([1e-4, 0.0]), np.inf)
     assert not scaled and r.tolist() == [1e-4, 0.0]
     assert bounded_feedback_gain(0.5, 0.0, 1e-4) == (0.5, False)
+
+
+def test_a_bounded_return_ends_after_as_many_periods_as_the_loss_lasted():
+    """Noise keeps kp‖e‖ above the bound's limit: the return must not keep a lowered gain."""
+    plant = AnalyticPlant(AnalyticRobot(), noise=0.5e-3, loss=[(100, 110)], seed=3)
+    loop = ServoLoop(plant, SwitchedController(AnalyticRobot(), ControllerConfig()), CIRCLE)
+    modes = [rec.mode for rec in loop.steps(200)]
+    assert modes[100:110] == ["open-loop"] * 10
+    assert "blending" in modes[110:125]
+    # after the loss's own length and the fade-in (19 periods at p = 0.5), the closed loop
+    # has its whole gain back
+    assert set(modes[130:]) == {"closed-loop"}

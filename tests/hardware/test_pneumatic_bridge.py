@@ -66,6 +66,8 @@ def test_pressure_channels_in_pa_whatever_the_length_unit(tmp_path, pneunet):
          r"bridge.toml:7: \[\[actuators.cavity\]\] applies to backend = \"serial-bridge\" only"),
         ("pressure_range = [0.0, 100e3]", "pressure_range = [100e3, 0.0]",
          r"bridge.toml:8: \[actuators.cavity\] #0 pressure_range must be \[low, high\] Pa"),
+        ("pressure_range = [0.0, 100e3]", "pressure_range = [5e3, 100e3]",
+         r"bridge.toml:8: .*pressure_range must include 0 Pa \(low <= 0, got 5000\)"),
         ("max_rate = 200e3", "max_rate = -1.0",
          r"bridge.toml:9: \[actuators.cavity\] #0 max_rate must be > 0"),
         ("max_pressure = 60e3", "max_pa = 60e3",
@@ -73,7 +75,7 @@ def test_pressure_channels_in_pa_whatever_the_length_unit(tmp_path, pneunet):
         ('port = "{port}"', 'port = "{port}"\nheader = 100',
          r"bridge.toml:5: \[actuators\] header must be >= 128 with pressure channels"),
     ],
-    ids=["dynamixel", "range", "rate", "unknown", "header"],
+    ids=["dynamixel", "range", "vent", "rate", "unknown", "header"],
 )  # fmt: skip
 def test_bad_pressure_channel_keys_name_the_line(tmp_path, old, new, message):
     text = BRIDGE.replace(old, new).format(port="/dev/null")

@@ -124,3 +124,18 @@ def test_answers_arriving_after_the_request_timeout_are_still_collected(late_bus
     time.sleep(0.1)  # longer than the timeout: a timer started at the request has run out
     threading.Timer(0.01, port.deliver).start()
     assert list(bus.collect_present()) == [1000, 2000, 3000, 4000]
+
+
+def test_release_keeps_what_the_pending_read_found_wrong(late_bus):
+    """A servo silent in the last period is reported by the shutdown, not swallowed."""
+    bus, port, _ = late_bus
+    port.silent = {2}
+    bus.request_present()
+    port.deliver()
+    bus.release()  # does not raise: the other servos still go back to zero
+    assert bus.release_problem is not None and "servo 2 did not answer" in bus.release_problem
+    port.silent = set()
+    bus.request_present()
+    port.deliver()
+    bus.release()
+    assert bus.release_problem is None

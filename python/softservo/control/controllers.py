@@ -118,6 +118,7 @@ class Controller(ABC):
         self._was_valid = True
         self._since_return: int | None = None
         self._return_bounded = False
+        self._lost_for = 0  # periods of the current (or last) loss
         self._carry_offset = np.zeros(self.predictor.n_effector_dofs)
         self._k = 0
 
@@ -339,10 +340,14 @@ class SwitchedController(Controller):
                 faded = (
                     not cfg.return_blend or (1.0 - cfg.p) ** (self._since_return + 1) < _FADE_DONE
                 )
-                if faded and not self._return_bounded:
+                # the bound pulls back what drifted while lost, at least one period per
+                # period lost: past that a robot whose closed-loop error stays above it
+                # (noise, a fast path) would keep a lowered gain for good
+                if faded and (not self._return_bounded or self._since_return > self._lost_for):
                     self._since_return = None
             return out
         event = "lost" if self._was_valid else ""
+        self._lost_for = 1 if event else self._lost_for + 1
         if event:
             # carry: the model keeps its offset to the robot at the loss, so its increments
             # are the robot's, without the model's own catch-up towards d. The robot now is

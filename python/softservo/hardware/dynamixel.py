@@ -137,6 +137,8 @@ class DynamixelBus:
         self.lost: str | None = None
         #: A sync read was requested and its answers not yet collected.
         self.read_pending = False
+        #: What the pending read collected by `release` found wrong, if anything.
+        self.release_problem: str | None = None
         #: Operating mode of each servo before `open` changed it.
         self.modes_before: dict[int, int] = {}
         #: Each servo's Return Delay Time as read at `open` (units of 2 µs).
@@ -261,7 +263,8 @@ class DynamixelBus:
     def collect_present(self) -> np.ndarray:
         """The answers to the last `request_present` (ticks, one per cable).
 
-        Waits at most the robot file's ``timeout_ms`` from now for answers not yet there.
+        Waits from now for answers not yet there, as long as a status packet may take: the
+        robot file's ``timeout_ms`` or the SDK's own estimate, whichever is longer.
         """
         self.read_pending = False
         self.port.setPacketTimeout(STATUS_BYTES_PER_READ * len(self.ids))
@@ -289,13 +292,16 @@ class DynamixelBus:
         """Let the port be used again after a transaction cut short (a signal mid-packet).
 
         A sync read still pending is collected first (its answers would otherwise arrive
-        later and be taken for the next read's), its outcome ignored.
+        later and be taken for the next read's); what it found wrong (a servo silent or in
+        hardware error in the last period) is kept in `release_problem` for the shutdown's
+        report, and does not stop what follows (the other servos' return to zero).
         """
+        self.release_problem = None
         if self.read_pending and self.is_open and self.lost is None:
             try:
                 self.collect_present()
-            except BusError:
-                pass  # a servo that does not answer is met again by what follows
+            except BusError as exc:
+                self.release_problem = str(exc)
         self.read_pending = False
         self.port.is_using = False
         if self.is_open and self.lost is None:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import time
 from pathlib import Path
 from typing import IO, Any
@@ -330,7 +331,7 @@ class HardwareRobot:
             "protocol": self.bus.protocol,
             "port": s.port,
             "ids": list(s.ids),
-            "max_speed": s.max_speed,
+            "max_speed": s.max_speed if math.isfinite(s.max_speed) else None,  # strict JSON
             "pressure_channels": [
                 {
                     "name": c.name,
@@ -369,9 +370,11 @@ class HardwareRobot:
         steps = 0
         settled = False
         start = self._command.copy()
+        last_read = None  # what the last period's read found, reported after the return
         if self.bus.is_open:
             try:
                 self.bus.release()
+                last_read = getattr(self.bus, "release_problem", None)
             except BusError as exc:  # the port is gone: nothing more reaches the servos
                 problems.append(str(exc))
         if self.opened and self.bus.is_open and not problems:
@@ -391,6 +394,8 @@ class HardwareRobot:
                 time.sleep(max(0.0, tick - time.monotonic()))
             if not problems:
                 settled = self._settle_at_zero()
+        if last_read:
+            problems.append(last_read)
         if self.bus.is_open:
             try:
                 self.bus.torque_off()

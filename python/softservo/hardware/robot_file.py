@@ -398,6 +398,12 @@ def _read_cavity_channels(t: TableReader) -> tuple[CavityChannel, ...]:
         lo, hi = c.vector("pressure_range", 2)
         if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
             raise c.error("pressure_range", f"{c.label('pressure_range')} must be [low, high] Pa")
+        if lo > 0.0:  # the shutdown vents every channel to 0 Pa: it must be a code
+            raise c.error(
+                "pressure_range",
+                f"{c.label('pressure_range')} must include 0 Pa (low <= 0, got {lo:g}): a "
+                "channel is vented to 0 Pa at every stop",
+            )
         rate = c.number("max_rate", positive=True)
         if not np.isfinite(rate):
             raise c.error("max_rate", f"{c.label('max_rate')} must be finite (Pa/s)")

@@ -20,9 +20,10 @@ from softservo.toml_check import SceneError
 SHIPPED_FOLDER = "reduced"
 #: The command that rebuilds a shipped basis (NAME: the built-in scene).
 REBUILD_COMMAND = "python scripts/build_reduced_bases.py {name}"
-#: The `ReduceOptions` a shipped basis is built with where they differ from the defaults.
-#: The Trunk samples cable tensions, not displacements: most of its 8-cable displacement box
-#: folds the body (docs/reduction.md, "The Trunk").
+#: The `ReduceOptions` a basis of a built-in robot is built with where they differ from the
+#: defaults. The Trunk's commands are pulled back along their rays to a 2 N tension bound:
+#: most of its 8-cable displacement box folds the body (docs/reduction.md, "The Trunk"; its
+#: basis is built but not shipped, its J being far from the full model's).
 SHIPPED_OPTIONS: dict[str, dict[str, float | int]] = {
     "trunk": {"max_tension": 2.0, "samples": 40},
 }
