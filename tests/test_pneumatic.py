@@ -275,3 +275,12 @@ def test_the_simulated_robots_ranges_cover_its_cavities():
 
     ranges = make_simulated_robot("pneunet").cable_ranges
     assert ranges.names == ("chambers",) and ranges.lower[0] == 0.0 and ranges.upper[0] > 0
+
+
+def test_an_empty_cavity_range_is_named_in_pascals():
+    from softservo.cable_ranges import CableRanges
+
+    ranges = CableRanges.of_scene(softservo.find_scene("pneunet"))
+    assert ranges.units == ("Pa",)
+    with pytest.raises(ValueError, match=r"cavity 'chambers': .* lower 1e\+08 Pa \(robot file"):
+        ranges.narrowed(lower=1e8, why="robot file x.toml")

@@ -47,6 +47,8 @@ class CableRanges:
     upper: np.ndarray
     lower_from: tuple[str, ...] = field(default=())
     upper_from: tuple[str, ...] = field(default=())
+    #: Each input's unit: "m" (a cable), "Pa" or "m^3" (a cavity); all "m" when empty.
+    units: tuple[str, ...] = field(default=())
 
     def __post_init__(self) -> None:
         n = len(self.names)
@@ -58,14 +60,21 @@ class CableRanges:
         for name in ("lower_from", "upper_from"):
             if len(getattr(self, name)) != n:
                 object.__setattr__(self, name, ("scene",) * n)
+        if len(self.units) != n:
+            object.__setattr__(self, "units", ("m",) * n)
         bad = self.lower > self.upper
         if bad.any():
             i = int(np.argmax(bad))
+            kind = "cable" if self.units[i] == "m" else "cavity"
             raise ValueError(
-                f"cable {self.names[i]!r}: its range is empty: lower "
-                f"{self.lower[i] * 1e3:g} mm ({self.lower_from[i]}) > upper "
-                f"{self.upper[i] * 1e3:g} mm ({self.upper_from[i]})"
+                f"{kind} {self.names[i]!r}: its range is empty: lower "
+                f"{self._shown(i, self.lower[i])} ({self.lower_from[i]}) > upper "
+                f"{self._shown(i, self.upper[i])} ({self.upper_from[i]})"
             )
+
+    def _shown(self, i: int, value: float) -> str:
+        """Input ``i``'s ``value`` with its unit (a cable's in mm)."""
+        return f"{value * 1e3:g} mm" if self.units[i] == "m" else f"{value:g} {self.units[i]}"
 
     @classmethod
     def of_scene(cls, scene: Any) -> CableRanges:
@@ -91,7 +100,10 @@ class CableRanges:
         names = tuple(c.name for c in cables) + tuple(c.name for c in cavities)
         lower = np.concatenate([lower / spool, [float(c.min_input) for c in cavities]])
         upper = np.concatenate([upper / spool, [float(c.max_input) for c in cavities]])
-        return cls(names, lower, upper)
+        units = ("m",) * len(cables) + tuple(
+            "Pa" if c.control == "pressure" else "m^3" for c in cavities
+        )
+        return cls(names, lower, upper, units=units)
 
     @property
     def n(self) -> int:
@@ -128,7 +140,7 @@ class CableRanges:
                 lo[i], lo_from[i] = new_lo[i], lo_why[i]
             if new_hi is not None and new_hi[i] < hi[i]:
                 hi[i], hi_from[i] = new_hi[i], hi_why[i]
-        return CableRanges(self.names, lo, hi, tuple(lo_from), tuple(hi_from))
+        return CableRanges(self.names, lo, hi, tuple(lo_from), tuple(hi_from), self.units)
 
     def _broadcast(self, value: Any) -> np.ndarray:
         return np.broadcast_to(np.asarray(value, dtype=np.float64), (self.n,)).copy()
