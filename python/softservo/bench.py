@@ -399,14 +399,18 @@ def j_errors(
     Returns
     -------
     list of float
-        The relative Frobenius error of each kept J.
+        The relative Frobenius error of each kept J, its columns scaled to the fresh J's
+        (a cable's column is in m/m, a cavity's in m/Pa: unscaled, the cavities' would
+        not count beside the cables').
     """
     out = []
     for k, x, J in kept:
         checker.workspace.positions = x
         checker.set_cable_displacement(cmds[k])  # the tensions of this state; x moves < rtol
         fresh = checker.jacobian(fresh=True)
-        out.append(float(np.linalg.norm(J - fresh) / np.linalg.norm(fresh)))
+        scale = np.linalg.norm(fresh, axis=0)
+        scale[scale == 0.0] = 1.0
+        out.append(float(np.linalg.norm((J - fresh) / scale) / np.linalg.norm(fresh / scale)))
         if on_step is not None:
             on_step()
     return out
