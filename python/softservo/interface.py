@@ -189,8 +189,9 @@ class SafeRobot(DrivenRobot, Protocol):
     ``capabilities.hardware_safety`` is True. `softservo.hardware.HardwareRobot` implements
     it, for servos on a bus and for the emulated ones of ``softservo emulate`` alike.
     The runner calls, in order: ``check_start`` once the model is built (before anything
-    moves), ``loop_warnings``, ``attach_log`` when the run folder is claimed, ``step_log``
-    after every period, and ``shutdown`` whatever ended the run (with signals held).
+    moves), ``loop_warnings``, ``attach_log`` when the run folder is claimed, ``approach``
+    before the first period, ``step_log`` after every period, and ``shutdown`` whatever
+    ended the run (with signals held).
     """
 
     @property
@@ -213,6 +214,10 @@ class SafeRobot(DrivenRobot, Protocol):
 
     def describe(self) -> dict[str, Any]:
         """The robot's settings, for ``run.json``."""
+        ...
+
+    def approach(self, command: np.ndarray) -> int:
+        """Bring the inputs to ``command`` within the speed limit, then hold; periods taken."""
         ...
 
     def attach_log(self, folder: str | Path) -> None:

@@ -159,6 +159,12 @@ class FakeHardware(_Interface):
     def attach_log(self, folder):
         self.calls.append("attach_log")
 
+    def approach(self, command):
+        self.calls.append("approach")
+        self.command_sent = np.asarray(command, dtype=float).copy()
+        self.plant.send(command)
+        return 1
+
     def step_log(self):
         return {"bus_s": 0.001, "marker_age_s": 0.002}
 

@@ -150,3 +150,36 @@ def test_a_marker_stream_that_cannot_open_is_refused_before_the_servos_are(tmp_p
             os.read(link.master, 64)  # not one byte reached the servos
     finally:
         link.close()
+
+
+def test_approach_goes_to_the_initial_command_at_the_speed_limit(tmp_path, monkeypatch):
+    """Before the loop, the cables go to the command that takes their slack up."""
+    import softservo
+    from softservo.hardware import robot as robot_module
+    from softservo.hardware.robot import HardwareRobot
+    from softservo.hardware.robot_file import read_robot_file
+
+    monkeypatch.setattr(robot_module, "APPROACH_HOLD_S", 0.0)
+    link = PtyLink()
+    try:
+        path = tmp_path / "bridge.toml"
+        path.write_text(
+            'length_unit = "mm"\n[actuators]\nbackend = "serial-bridge"\n'
+            f'port = "{link.path}"\nspool_radius = 10.0\ndirection = [1, 1, 1, 1]\n'
+            "max_speed = 100.0\nzero_angle_deg = [90.0, 90.0, 90.0, 90.0]\n"
+            '[markers]\nsource = "zmq"\n[loop]\nrate_hz = 50\n'
+        )
+        robot = HardwareRobot(
+            read_robot_file(path), softservo.find_scene("diamond"), None, StillMarkers(), False
+        )
+        robot.bus = SerialBridge(robot.settings)
+        robot.open()
+        # 2 mm a period at 100 mm/s and 50 Hz: 5 mm in three goals; 0 stays 0
+        assert robot.approach(np.array([0.005, 0.0, 0.001, 0.002])) == 3
+        packets = os.read(link.master, 64)
+        assert len(packets) == 3 * 5 and packets[::5] == bytes([255, 255, 255])
+        assert np.allclose(robot.command_sent, [0.005, 0.0, 0.001, 0.002])
+        assert robot.approach(robot.command_sent) == 0  # already there: nothing sent
+        robot.shutdown("completed")
+    finally:
+        link.close()

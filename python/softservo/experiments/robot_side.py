@@ -109,8 +109,8 @@ class SimulatedSide:
         """Paced at the spec's ``realtime_hz``, if any."""
         return None if spec.realtime_hz is None else Pacer(spec.realtime_hz)
 
-    def start(self, folder: Path) -> None:
-        """Nothing to attach."""
+    def start(self, folder: Path, initial: np.ndarray | None = None) -> None:
+        """Nothing to attach; the simulated robot starts as the controller does."""
 
     def before_step(self) -> None:
         """Note the truth the coming read sees: the state after the last period."""
@@ -207,9 +207,11 @@ class HardwareSide:
         self.skipping = None if rate is None else SkippingPacer(rate)
         return self.skipping
 
-    def start(self, folder: Path) -> None:
-        """The robot's events go to the run folder."""
+    def start(self, folder: Path, initial: np.ndarray | None = None) -> None:
+        """The robot's events go to the run folder; the robot goes to the initial command."""
         self.hardware.attach_log(folder)
+        if initial is not None:
+            self.hardware.approach(initial)
 
     def before_step(self) -> None:
         """No truth before the step (the step measures it); note the model's age now."""

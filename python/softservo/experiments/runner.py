@@ -394,8 +394,8 @@ def _loop(run: _Run, claim: RunFolder, signals: StopSignals, show: _Show) -> _Ou
         paced,
     ):
         task = bar.add_task(f"{spec.controller} on {p.scene.name}", total=spec.steps)
-        side.start(folder)
         try:
+            side.start(folder, p.chosen.initial)  # hardware: to the initial command first
             for _ in range(spec.steps):
                 _step(run, log, recorder, signals, outcome, show.console)
                 bar.advance(task)

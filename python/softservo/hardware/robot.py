@@ -48,6 +48,9 @@ EVENTS_FILE = "hardware.jsonl"
 FIRST_FRAME_WAIT_S = 2.0
 #: How long `shutdown` waits for the servos to reach zero before torque goes off.
 SETTLE_TIMEOUT_S = 1.0
+#: How long `HardwareRobot.approach` holds its goal before the loop starts (s): the servos'
+#: own lag and the body's settling, a few of the servos' time constants.
+APPROACH_HOLD_S = 0.5
 
 
 class HardwareRobot:
@@ -291,6 +294,30 @@ class HardwareRobot:
         self._t0 = time.monotonic()
         self.opened = True
         self.event("opened", zero=[float(v) for v in self._zero], start_delta=list(self._command))
+
+    def approach(self, command: np.ndarray) -> int:
+        """Bring the inputs to ``command`` within the ranges at the speed limit, then hold.
+
+        The controllers start from the command that takes the cables' slack up
+        (``initial_command_mm``); a robot still at its zero would be a robot far from the
+        model's state for the first periods (5 mm of cable on the Trunk: its loop diverged).
+        One goal a period, no read; a signal meanwhile is met by `shutdown` as in a run.
+        Returns the periods taken (0: already there).
+        """
+        target = self.cable_ranges.clamp(np.asarray(command, dtype=np.float64).reshape(-1))
+        if np.max(np.abs(target - self._command), initial=0.0) <= 1e-12:
+            return 0
+        path = self.limits.path_to(self._command, target)
+        tick = time.monotonic()
+        for goal in path:
+            self._in_flight = goal
+            self.bus.write_goals(self._to_servo(goal))
+            self._command, self._in_flight = goal, None
+            tick += self.dt
+            time.sleep(max(0.0, tick - time.monotonic()))
+        time.sleep(APPROACH_HOLD_S)
+        self.event("approach", command=[float(v) for v in target], periods=len(path))
+        return len(path)
 
     def attach_log(self, folder: str | Path) -> None:
         """Write events to ``folder/hardware.jsonl`` from now on."""

@@ -60,9 +60,21 @@ class CommandLimits:
     def path_to_zero(self, current: np.ndarray) -> list[np.ndarray]:
         """Commands, one per period, that bring every cable from ``current`` to 0 at max speed."""
         current = np.asarray(current, dtype=np.float64)
-        periods = float(np.max(np.abs(current) / self.max_step)) if current.size else 0.0
+        return self.path_to(current, np.zeros_like(current))
+
+    def path_to(self, current: np.ndarray, target: np.ndarray) -> list[np.ndarray]:
+        """Commands, one per period, from ``current`` to ``target`` at max speed (straight).
+
+        >>> limits = CommandLimits(np.array([0.02]), 0.01, 0.1)  # 1 mm a period
+        >>> [round(float(c[0]) * 1e3, 3) for c in limits.path_to(np.zeros(1), np.array([2.5e-3]))]
+        [0.833, 1.667, 2.5]
+        """
+        current = np.asarray(current, dtype=np.float64)
+        target = np.asarray(target, dtype=np.float64)
+        gap = target - current
+        periods = float(np.max(np.abs(gap) / self.max_step)) if gap.size else 0.0
         n = max(1, math.ceil(periods - 1e-9)) if periods > 0 else 1
-        return [current * (1.0 - (k + 1) / n) for k in range(n)]
+        return [current + gap * (k + 1) / n for k in range(n - 1)] + [target.copy()]
 
 
 class LossTimer:
