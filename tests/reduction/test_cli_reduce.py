@@ -109,3 +109,13 @@ def test_the_hint_for_a_built_in_scene_does_not_point_into_the_package(
     hint = " ".join(capsys.readouterr().out.split())
     assert f"softservo bench diamond --reduced {out}" in hint
     assert "Add to the scene file" not in hint and f'file = "{out.resolve()}"' in hint
+
+
+def test_max_tension_reaches_the_basis(tmp_path, capsys):
+    out = tmp_path / "finger.npz"
+    argv = ["reduce", "finger", "--out", str(out), "--samples", "6", "--modes", "6"]
+    assert main([*argv, "--max-tension", "0.5", "--json", "--quiet"]) == 0
+    assert json.loads(capsys.readouterr().out)["max_tension"] == 0.5
+    with pytest.raises(SystemExit):
+        main([*argv, "--max-tension", "0"])
+    assert "--max-tension: must be a finite number > 0" in capsys.readouterr().err

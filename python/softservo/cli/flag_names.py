@@ -50,6 +50,7 @@ _RUN = {
 #: (`softservo.reduction.local_build.LocalOptions`, `LocalBasis`) and the snapshot file.
 _REDUCE = {
     "samples": "--samples",
+    "max_tension": "--max-tension",
     "modes": "--modes",
     "max_modes": "--max-modes",
     "faces": "--faces",

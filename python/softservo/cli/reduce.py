@@ -124,6 +124,15 @@ def _add_basis_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="TOL",
         help=f"relative Jacobian error --modes auto aims at (default {DEFAULT_J_TOL:g})",
     )
+    parser.add_argument(
+        "--max-tension",
+        type=positive_float,
+        default=None,
+        metavar="N",
+        help="sample only the part of the command box whose equilibria keep every cable's "
+        "tension within N newtons (a command beyond is pulled back towards zero): for a robot "
+        "whose box mostly has no equilibrium, such as the Trunk (default: the whole box)",
+    )
 
 
 def _add_region_training_arguments(parser: argparse.ArgumentParser) -> None:
@@ -288,6 +297,7 @@ def _reduce_options(args: argparse.Namespace, scene: softservo.Scene) -> ReduceO
         ecsw_tol=args.ecsw_tol,
         seed=args.seed,
         j_tol=args.j_tol,
+        max_tension=args.max_tension,
     )
 
 
