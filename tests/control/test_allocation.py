@@ -130,3 +130,14 @@ def test_bad_request_shape_and_nan(linear_robot):
             alloc.allocate(robot.jacobian(), np.array([0.0, np.nan, 0.0]), state_of(robot))
     with pytest.raises(ValueError, match="regularization must be > 0"):
         ConstrainedAllocation(regularization=0.0)
+
+
+def test_active_rows_are_named_by_cable_and_side(robot_at_1mm):
+    st = state_of(robot_at_1mm)
+    jac, v = robot_at_1mm.jacobian(), np.array([5e-3, 0.0, 0.0])
+    # north has no lower bound: its only box row is its upper one
+    lower = np.array([-np.inf, 0.0, 0.0, 0.0])
+    limits = ActuatorLimits(lower=lower, upper=1.2e-3, rate=1.0, min_tension=None, names=NAMES)
+    qp = ConstrainedAllocation(limits).allocate(jac, v, st)
+    assert "cable 0 ('north'): upper displacement limit" in qp.active
+    assert all("lower" not in a for a in qp.active if "north" in a)

@@ -231,39 +231,20 @@ class ConstrainedAllocation:
 
         # Scale to the size of what is asked so the QP is O(1): quadprog's tolerances are
         # absolute, and increments are ~1e-4 m.
-        scale = float(np.abs(pseudo_inverse(j) @ v).max())
+        jjt = j @ j.T
+        eig = np.linalg.eigvalsh(jjt) if n_e else np.zeros(1)
+        scale = float(np.abs(_minimum_norm(j, v, jjt, eig)).max())
         if taut is not None:
             waa = np.asarray(state.actuator_compliance, dtype=np.float64)
             scale = max(scale, float(np.abs(waa @ np.maximum(taut[1], 0.0)).max()))
         scale = max(scale, 1e-12)
-        rows, rhs, labels = [], [], []
-        for i in range(n):
-            e = np.zeros(n)
-            e[i] = 1.0
-            if np.isfinite(lo[i]):
-                which = "lower displacement" if lo[i] == lower[i] - delta[i] else "rate"
-                rows.append(e)
-                rhs.append(lo[i] / scale)
-                labels.append(f"cable {self.limits.name(i)}: {which} limit")
-            if np.isfinite(hi[i]):
-                which = "upper displacement" if hi[i] == upper[i] - delta[i] else "rate"
-                rows.append(-e)
-                rhs.append(-hi[i] / scale)
-                labels.append(f"cable {self.limits.name(i)}: {which} limit")
-        n_box = len(rows)
-        if taut is not None:
-            stiff, slack = taut
-            for i in range(n):
-                norm = float(np.linalg.norm(stiff[i]))
-                rows.append(stiff[i] * scale / norm)
-                rhs.append(slack[i] / norm)
-                labels.append(f"cable {self.limits.name(i)}: tension >= min_tension")
+        rows = _Constraints(n, lower, upper, delta, lo, hi, taut, scale)
 
         g = j.T @ j
-        g = g + self.regularization * max(float(np.linalg.norm(g, 2)), 1e-12) * np.eye(n)
+        # ‖ĴᵀĴ‖₂ = the largest eigenvalue of ĴĴᵀ (n_e × n_e: no SVD of the n_a × n_a matrix)
+        g.flat[:: n + 1] += self.regularization * max(float(eig[-1]), 1e-12)
         a = j.T @ v / scale
-        c = np.array(rows).T if rows else np.zeros((n, 0))
-        b = np.array(rhs) if rows else np.zeros(0)
+        c, b = rows.matrix, rows.rhs
         relaxed: tuple[str, ...] = ()
         try:
             x, _, _, _, _, iact = quadprog.solve_qp(g, a, c, b, 0)
@@ -272,9 +253,10 @@ class ConstrainedAllocation:
                 raise
             if not self.relax_tension:
                 raise InfeasibleAllocationError(self._diagnose(*taut, lo, hi)) from None
-            x, iact, relaxed = self._solve_relaxed(g, a, c, b, n_box, labels, scale)
+            labels = rows.labels(self.limits)
+            x, iact, relaxed = self._solve_relaxed(g, a, c, b, rows.n_box, labels, scale)
         dx = x[:n] * scale
-        active = tuple(labels[i - 1] for i in iact if 0 < i <= len(labels))
+        active = rows.active_labels(iact, self.limits)
         return AllocationResult(
             increment=dx,
             residual=float(np.linalg.norm(j @ dx - v)),
@@ -355,6 +337,70 @@ class ConstrainedAllocation:
         s = x[n:]
         relaxed = tuple(labels[n_box + i] for i in np.flatnonzero(s > 1e-9))
         return x, np.array([i for i in iact if i <= m]), relaxed
+
+
+def _minimum_norm(j: np.ndarray, v: np.ndarray, jjt: np.ndarray, eig: np.ndarray) -> np.ndarray:
+    """Ĵ⁺ v, the QP's scale: Ĵᵀ(ĴĴᵀ)⁻¹ v, or `pseudo_inverse` where Ĵ is near singular.
+
+    ``eig``: the eigenvalues of ĴĴᵀ (ascending), the squared singular values of Ĵ; none below
+    `RCOND` of the largest means the cheap form gives what the SVD would.
+    """
+    if jjt.size and eig[0] > (RCOND**2) * eig[-1] > 0:
+        return j.T @ np.linalg.solve(jjt, v)
+    return pseudo_inverse(j) @ v
+
+
+class _Constraints:
+    """The QP's inequality rows Cᵀ x >= b (quadprog's convention: C is n × m) and their names.
+
+    Box rows first (a lower then an upper bound per cable, where finite), then one tension
+    row per cable. Names are made only for the rows asked about (active or relaxed ones).
+    """
+
+    def __init__(
+        self,
+        n: int,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        delta: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        taut: tuple[np.ndarray, np.ndarray] | None,
+        scale: float,
+    ) -> None:
+        # Box rows interleaved per cable (its lower bound, then its upper one), finite ones only.
+        finite = np.stack([np.isfinite(lo), np.isfinite(hi)], axis=1).ravel()
+        self.cable = np.repeat(np.arange(n), 2)[finite]
+        self.signs = signs = np.tile([1.0, -1.0], n)[finite]
+        reached = np.stack([lo == lower - delta, hi == upper - delta], axis=1).ravel()
+        self.displacement = reached[finite]  # the row is a displacement limit (else a rate one)
+        self.n_box = len(self.cable)
+        blocks = [np.eye(n)[self.cable] * signs[:, None]]
+        rhs = [np.where(signs > 0, lo[self.cable], -hi[self.cable]) / scale]
+        self.tension = taut is not None
+        if taut is not None:
+            stiff, slack = taut
+            norm = np.linalg.norm(stiff, axis=1)
+            blocks.append(stiff * (scale / norm)[:, None])
+            rhs.append(slack / norm)
+        self.count = self.n_box + (n if self.tension else 0)
+        self.matrix = np.ascontiguousarray(np.vstack(blocks).T)
+        self.rhs = np.concatenate(rhs)
+
+    def labels(self, limits: ActuatorLimits) -> list[str]:
+        """Every row's name."""
+        return [self._label(k, limits) for k in range(self.count)]
+
+    def active_labels(self, iact: np.ndarray, limits: ActuatorLimits) -> tuple[str, ...]:
+        """The names of quadprog's active rows (``iact``: 1-based, 0 unused)."""
+        return tuple(self._label(i - 1, limits) for i in iact if 0 < i <= self.count)
+
+    def _label(self, k: int, limits: ActuatorLimits) -> str:
+        if k >= self.n_box:
+            return f"cable {limits.name(k - self.n_box)}: tension >= min_tension"
+        edge = "lower" if self.signs[k] > 0 else "upper"
+        what = f"{edge} displacement" if self.displacement[k] else "rate"
+        return f"cable {limits.name(int(self.cable[k]))}: {what} limit"
 
 
 def _predicted_tension(state: ActuatorLoadState, dx: np.ndarray) -> np.ndarray | None:
