@@ -17,6 +17,7 @@ import pytest
 from softservo.cli import run as run_cli
 from softservo.cli.common import CliError
 from softservo.experiments.loop_budget import BUDGET_FIELDS
+from softservo.view import rerun_available
 
 from .conftest import Emulator, assert_safe_end, quick_scene, run_argv
 
@@ -72,6 +73,8 @@ def test_reduced_model_chosen_and_every_period_budgeted(tmp_path):
     ages = [line["model_age_periods"] for line in full_lines]
     assert all(isinstance(a, int) and a >= 0 for a in ages)
     assert full["realtime"]["budget"]["model_age_periods"]["max"] == max(ages)
+    if rerun_available():  # meshes at most 30 times a second of a paced run
+        assert summary["recording"]["every"] == 2 and full["recording"]["every"] == 7
 
 
 def test_rate_without_a_robot_is_refused(tmp_path):

@@ -11,6 +11,7 @@ from softservo.cli import build_parser, main
 from softservo.cli.common import CliError
 from softservo.cli.view_options import view_options
 from softservo.view import SPAWN, ViewError, ViewOptions, rerun_available, viewer_url
+from softservo.view.options import paced_mesh_interval
 
 needs_rerun = pytest.mark.skipif(not rerun_available(), reason="rerun-sdk is not installed")
 
@@ -166,3 +167,11 @@ def test_a_viewer_that_cannot_start_costs_the_live_view_not_the_file(tmp_path, m
     summary = recorder.summary()
     assert summary["file"] == str(tmp_path / "run.rrd") and (tmp_path / "run.rrd").exists()
     assert "no display" in summary["live_error"] and summary["error"] is None
+
+
+def test_a_paced_run_records_meshes_at_most_30_times_a_second():
+    assert paced_mesh_interval(None) == 1 and paced_mesh_interval(30.0) == 1
+    assert paced_mesh_interval(120.0) == 4 and paced_mesh_interval(240.0) == 8
+    assert paced_mesh_interval(100.0) == 4  # never more than 30 frames a second
+    assert view_options(parse()).every is None  # the runner decides, from the rate
+    assert view_options(parse("--view-every", "1")).every == 1

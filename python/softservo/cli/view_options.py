@@ -24,9 +24,10 @@ def add_view_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--view-every",
         type=positive_int,
-        default=1,
+        default=None,
         metavar="N",
-        help="log the meshes and cables of the recording every N steps (default 1)",
+        help="log the meshes and cables of the recording every N steps (default: every "
+        "step; on a paced run, at most 30 mesh frames a second: every 8th step at 240 Hz)",
     )
 
 
@@ -40,7 +41,7 @@ def view_options(args: argparse.Namespace, check: bool = True) -> ViewOptions:
         (with ``check``) an address where no viewer answers.
     """
     live = getattr(args, "view", None)
-    every = getattr(args, "view_every", 1)
+    every = getattr(args, "view_every", None)
     if live is None:
         return ViewOptions(every=every)
     if not rerun_available():

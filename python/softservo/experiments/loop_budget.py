@@ -158,6 +158,7 @@ class SkippingPacer:
         self._pacer = Pacer(hz, clock, sleep)
         self._clock, self._sleep = clock, sleep
         self.period = self._pacer.period
+        self.hz = self._pacer.hz
         self.skipped = 0
 
     def wait(self) -> float:

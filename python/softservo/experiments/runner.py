@@ -383,7 +383,7 @@ def _loop(run: _Run, claim: RunFolder, signals: StopSignals, show: _Show) -> _Ou
     claim.keep_earlier_run()
     recorder = open_recorder(
         show.view, folder, p.scene, p.solving_model, side.base, p.chosen.trajectory.trajectory,
-        spec.steps,
+        spec.steps, None if run.pacer is None else run.pacer.hz,
     )  # fmt: skip
     recorder.on_start()
     outcome = _Outcome(time.perf_counter(), {})

@@ -22,6 +22,7 @@ from softservo.view.options import (
     ViewOptions,
     find_viewer,
     missing_view,
+    paced_mesh_interval,
     rerun_available,
     viewer_url,
 )
@@ -41,6 +42,7 @@ def open_recorder(
     plant: object,
     trajectory: Any,
     steps: int,
+    rate_hz: float | None = None,
 ) -> RunRecorder | NullRecorder:
     """The recorder of one run.
 
@@ -60,6 +62,9 @@ def open_recorder(
         The desired path.
     steps : int
         The run's steps (the path is drawn over them).
+    rate_hz : float, optional
+        A paced run's rate: without ``options.every``, meshes at most
+        `PACED_MESH_FRAMES_HZ` times a second (`paced_mesh_interval`).
     """
     options = options or ViewOptions()
     if not options.record and options.live is None:
@@ -73,9 +78,8 @@ def open_recorder(
         path = np.array([trajectory.position(int(k)) for k in ks])
         names = list(getattr(model, "cable_names", []))
         model_body: Body | None = robot_body(scene, model)
-        return RunRecorder(
-            stream, model_body, plant_body(plant), path, names, options.every, description
-        )
+        every = options.every if options.every is not None else paced_mesh_interval(rate_hz)
+        return RunRecorder(stream, model_body, plant_body(plant), path, names, every, description)
     except Exception as exc:  # the recording is an aid: without it the run still goes
         return NullRecorder(f"no recording: {type(exc).__name__}: {exc}")
 

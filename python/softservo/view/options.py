@@ -7,6 +7,7 @@ elsewhere (``tcp://HOST:PORT`` or ``rerun+http://HOST:PORT/proxy``: `ViewOptions
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import socket
@@ -41,23 +42,42 @@ class ViewOptions:
         Write ``run.rrd`` in the run folder (when rerun-sdk is installed).
     live : str or None
         None (no live view), `SPAWN`, or a viewer's gRPC URL (`viewer_url`).
-    every : int
+    every : int or None
         Log the meshes and cables every N steps (1: every step); points and plots are
-        logged every step.
+        logged every step. None: every step, or on a paced run (hardware, or realtime_hz set)
+        every `paced_mesh_interval` steps, so that the recorder's thread does not take the
+        loop's core for a mesh frame every period.
     port : int
         The port of a spawned viewer.
     """
 
     record: bool = True
     live: str | None = None
-    every: int = 1
+    every: int | None = None
     port: int = DEFAULT_PORT
 
     def __post_init__(self) -> None:
-        if not isinstance(self.every, int) or self.every < 1:
+        if self.every is not None and (not isinstance(self.every, int) or self.every < 1):
             raise ValueError(
                 f"the mesh logging interval must be an integer >= 1, got {self.every!r}"
             )
+
+
+#: Mesh frames a second of run time a paced run's recording keeps by default: a scrubbed
+#: recording needs no more, and at 240 Hz a mesh frame every period cost the hardware loop
+#: deadline misses (docs/view.md).
+PACED_MESH_FRAMES_HZ = 30.0
+
+
+def paced_mesh_interval(rate_hz: float | None) -> int:
+    """Steps between mesh frames by default: 1 unpaced, else at most `PACED_MESH_FRAMES_HZ`.
+
+    >>> paced_mesh_interval(None), paced_mesh_interval(15.0), paced_mesh_interval(240.0)
+    (1, 1, 8)
+    """
+    if rate_hz is None or not rate_hz > PACED_MESH_FRAMES_HZ:
+        return 1
+    return math.ceil(rate_hz / PACED_MESH_FRAMES_HZ - 1e-9)
 
 
 def rerun_available() -> bool:
