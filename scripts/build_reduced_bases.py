@@ -17,11 +17,12 @@ held-out commands its J is farther than `MAX_HELD_OUT_J_ERROR` from the full mod
 hardware run on ``auto`` takes a shipped basis, so it must be as good as the full model
 for the controllers).
 
-The Trunk's commands are pulled back to the part of its box within a tension bound
-(`SHIPPED_OPTIONS`): most commands of its 8-cable box [0, max_displacement] fold the body
-(two attachments of a cable meet; docs/reduction.md, "The Trunk"). Its basis builds, but its
-J is not within the bound (the Trunk's cable compliance is ill-conditioned), so it is not
-written.
+The Trunk's basis is trained on the commands of its default closed-loop run on the simulated
+robot (`SHIPPED_TRAINING_RUNS`: the run is made first, with the full model, and every 10th
+command the model was given is sampled): most commands of its 8-cable box [0,
+max_displacement] fold the body (two attachments of a cable meet), and a basis of the box's
+part within a tension bound had its J 100-200% off where runs go (docs/reduction.md, "The
+Trunk"). Its held-out commands are the midpoints of consecutive training commands.
 
 ``--check`` builds nothing: it compares every shipped file's fingerprint with its scene's
 (every shipped file by default) and exits with status 1 naming each stale or missing one.
@@ -41,13 +42,24 @@ from pathlib import Path
 import numpy as np
 
 import softservo
-from softservo.builtin import BUILTIN_SCENES, meshes_dir
+from softservo.builtin import BUILTIN_SCENES
+from softservo.cli import main as cli_main
 from softservo.reduction import load_reduced
 from softservo.reduction.build import DEFAULT_SAMPLES, ReduceOptions, reduce_scene
-from softservo.reduction.held_out import held_out_errors
-from softservo.reduction.shipped import HELD_OUT_SEED, SHIPPED_FOLDER, SHIPPED_OPTIONS, match_basis
+from softservo.reduction.held_out import basis_held_out_points, held_out_errors
+from softservo.reduction.run_commands import read_run_commands
+from softservo.reduction.shipped import (
+    HELD_OUT_SEED,
+    SHIPPED_FOLDER,
+    SHIPPED_OPTIONS,
+    SHIPPED_TRAINING_RUNS,
+    match_basis,
+)
 from softservo.robot import Robot
 
+#: Where the shipped bases are written and checked: the repository's ``meshes/reduced`` (an
+#: install copies them into the package: ``bash scripts/bootstrap.sh`` after a rebuild).
+SHIPPED_DIR = Path(__file__).resolve().parents[1] / "meshes" / SHIPPED_FOLDER
 #: Largest file shipped (MB, compressed).
 DEFAULT_MAX_MB = 3.0
 #: Largest fraction of the samples allowed to find no equilibrium.
@@ -61,7 +73,7 @@ MAX_HELD_OUT_J_ERROR = 0.05
 def check(names: list[str]) -> int:
     bad = 0
     for name in names:
-        path = meshes_dir() / SHIPPED_FOLDER / f"{name}.npz"
+        path = SHIPPED_DIR / f"{name}.npz"
         if not path.is_file():
             print(f"{name}: no shipped basis ({path})")
             bad += 1
@@ -78,13 +90,18 @@ def check(names: list[str]) -> int:
 def held_out(names: list[str], n: int) -> int:
     for name in names:
         scene = softservo.find_scene(name)
-        path = meshes_dir() / SHIPPED_FOLDER / f"{name}.npz"
+        path = SHIPPED_DIR / f"{name}.npz"
         reduced = load_reduced(scene, path)
-        tension = reduced.basis.info.get("max_tension")
+        info = reduced.basis.info
+        tension = info.get("max_tension")
         t0 = time.perf_counter()
-        err = held_out_errors(Robot(scene), reduced, n, HELD_OUT_SEED, tension)
+        full = Robot(scene)
+        points = basis_held_out_points(full, reduced.basis, n, HELD_OUT_SEED)
+        err = held_out_errors(full, reduced, n, HELD_OUT_SEED, tension, points)
         e_mm, j_pc = err.effector_error * 1e3, err.j_error * 100
         box = "the box" if tension is None else f"the box within {tension:g} N"
+        if info.get("trained_on") == "commands":
+            box = "midpoints of the training run's commands"
         print(
             f"{name}: {len(e_mm)} held-out points ({box}; {err.failed} without equilibrium, "
             f"{err.reduced_failed} reduced failed, {time.perf_counter() - t0:.0f} s): effector "
@@ -116,8 +133,10 @@ def build(name: str, options: ReduceOptions, max_mb: float) -> bool:
         candidate = Path(tmp) / f"{name}.npz"
         candidate.write_bytes(buffer.getvalue())
         reduced = load_reduced(scene, candidate)
+        full = Robot(scene)
+        points = basis_held_out_points(full, reduced.basis, HELD_OUT_POINTS, HELD_OUT_SEED)
         err = held_out_errors(
-            Robot(scene), reduced, HELD_OUT_POINTS, HELD_OUT_SEED, options.max_tension
+            full, reduced, HELD_OUT_POINTS, HELD_OUT_SEED, options.max_tension, points
         )
     if err.j_error.size == 0 or err.j_error.max() > MAX_HELD_OUT_J_ERROR:
         worst = f"{err.j_error.max() * 100:.1f}%" if err.j_error.size else "no point solved"
@@ -126,10 +145,10 @@ def build(name: str, options: ReduceOptions, max_mb: float) -> bool:
             f"model's (more than {MAX_HELD_OUT_J_ERROR * 100:g}%; {what}): not written"
         )
         return False
-    path = meshes_dir() / SHIPPED_FOLDER / f"{name}.npz"
+    path = SHIPPED_DIR / f"{name}.npz"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_bytes(buffer.getvalue())
-    print(f"{name}: {path} {size_mb:.2f} MB ({what})", flush=True)
+    print(f"{name}: {path} {size_mb:.2f} MB ({what}); reinstall to ship it", flush=True)
     return True
 
 
@@ -138,7 +157,20 @@ def robot_options(name: str, samples: int | None) -> ReduceOptions:
     settings = {"samples": DEFAULT_SAMPLES, **SHIPPED_OPTIONS.get(name, {})}
     if samples is not None:
         settings["samples"] = samples
+    if name in SHIPPED_TRAINING_RUNS:
+        return ReduceOptions(**settings, train_commands=default_run_commands(name))
     return ReduceOptions(**settings)
+
+
+def default_run_commands(name: str) -> np.ndarray:
+    """The model's commands of built-in `name`'s default closed-loop run (`read_run_commands`)."""
+    steps = SHIPPED_TRAINING_RUNS[name]
+    with tempfile.TemporaryDirectory() as tmp:
+        argv = ["run", name, "--controller", "closed-loop", "--steps", str(steps)]
+        status = cli_main([*argv, "--model-order", "full", "--out", tmp, "--no-plots", "--quiet"])
+        if status != 0:
+            raise SystemExit(f"{name}: its default run failed (status {status})")
+        return read_run_commands(tmp, len(softservo.find_scene(name).cables))
 
 
 def main() -> int:
@@ -151,9 +183,7 @@ def main() -> int:
     parser.add_argument("--max-mb", type=float, default=DEFAULT_MAX_MB)
     parser.add_argument("--held-out", type=int, default=0, metavar="N", help="accuracy only")
     args = parser.parse_args()
-    shipped = [
-        n for n in sorted(BUILTIN_SCENES) if (meshes_dir() / SHIPPED_FOLDER / f"{n}.npz").is_file()
-    ]
+    shipped = [n for n in sorted(BUILTIN_SCENES) if (SHIPPED_DIR / f"{n}.npz").is_file()]
     names = args.names or (shipped if args.check or args.held_out else sorted(BUILTIN_SCENES))
     unknown = [name for name in names if name not in BUILTIN_SCENES]
     if unknown:

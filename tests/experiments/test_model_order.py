@@ -41,9 +41,9 @@ def _copy_of_diamond(
     return softservo.find_scene(path)
 
 
-#: The built-in robots with a shipped basis (the Trunk's builds but its J is not within
-#: scripts/build_reduced_bases.py's held-out bound, so it is not shipped).
-SHIPPED = ("diamond", "finger")
+#: The built-in robots with a shipped basis (the pneumatic finger has none: the reduction
+#: knows cables only).
+SHIPPED = ("diamond", "finger", "trunk")
 
 
 def test_which_built_in_robots_ship_a_basis():

@@ -51,6 +51,8 @@ _RUN = {
 _REDUCE = {
     "samples": "--samples",
     "max_tension": "--max-tension",
+    "train_commands": "--from-run",
+    "ecsw_tangent_states": "--ecsw-tangent-states",
     "modes": "--modes",
     "max_modes": "--max-modes",
     "faces": "--faces",

@@ -13,6 +13,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
 from rich.table import Table
@@ -30,6 +31,7 @@ from softservo.cli.common import (
 )
 from softservo.reduction.basis_file import ReducedBasis
 from softservo.reduction.build import (
+    DEFAULT_ECSW_TANGENT_STATES,
     DEFAULT_ECSW_TOL,
     DEFAULT_J_TOL,
     DEFAULT_MAX_MODES,
@@ -51,6 +53,7 @@ from softservo.reduction.region_errors import (
     DEFAULT_NEIGHBOURS,
 )
 from softservo.reduction.regions import CHOICES
+from softservo.reduction.run_commands import DEFAULT_EVERY, read_run_commands
 
 
 def modes_arg(text: str) -> int | None:
@@ -132,6 +135,29 @@ def _add_basis_arguments(parser: argparse.ArgumentParser) -> None:
         help="sample only the part of the command box whose equilibria keep every cable's "
         "tension within N newtons (a command beyond is pulled back towards zero): for a robot "
         "whose box mostly has no equilibrium, such as the Trunk (default: the whole box)",
+    )
+    parser.add_argument(
+        "--from-run",
+        action="append",
+        default=None,
+        metavar="RUN_DIR",
+        help="train on the commands of a logged run (its steps.jsonl; repeatable) instead of "
+        "the command box: the basis fits where runs go (--samples then does not apply)",
+    )
+    parser.add_argument(
+        "--every",
+        type=positive_int,
+        default=DEFAULT_EVERY,
+        metavar="N",
+        help=f"with --from-run: every N-th logged command (default {DEFAULT_EVERY})",
+    )
+    parser.add_argument(
+        "--ecsw-tangent-states",
+        type=non_negative_int,
+        default=DEFAULT_ECSW_TANGENT_STATES,
+        metavar="N",
+        help="training states at which ECSW also fits the tangent in the cables' directions, "
+        f"so that J holds with fewer modes' error (default {DEFAULT_ECSW_TANGENT_STATES})",
     )
 
 
@@ -281,12 +307,15 @@ def _checked_files(args: argparse.Namespace) -> tuple[Path, Path | None]:
 
 def _reduce_options(args: argparse.Namespace, scene: softservo.Scene) -> ReduceOptions:
     """The options of one basis, checked against what the scene's snapshots can span."""
+    commands = _run_commands(args, scene)
+    samples = args.samples if commands is None else 1 + len(commands)
+    given = f"--samples {args.samples}" if commands is None else f"{samples} run commands"
     # The basis spans the snapshots: each sample gives its displacement and one static
     # response per cable. Refused now, not after the full solves.
-    most = args.samples * (1 + len(scene.cables))
+    most = samples * (1 + len(scene.cables))
     if args.modes is not None and args.modes > most:
         raise CliError(
-            f"--modes {args.modes} is more than the {most} snapshots --samples {args.samples} "
+            f"--modes {args.modes} is more than the {most} snapshots {given} "
             f"gives ({len(scene.cables)} cables); sample more or ask fewer modes"
         )
     return ReduceOptions(
@@ -298,7 +327,19 @@ def _reduce_options(args: argparse.Namespace, scene: softservo.Scene) -> ReduceO
         seed=args.seed,
         j_tol=args.j_tol,
         max_tension=args.max_tension,
+        ecsw_tangent_states=args.ecsw_tangent_states,
+        train_commands=commands,
     )
+
+
+def _run_commands(args: argparse.Namespace, scene: softservo.Scene) -> np.ndarray | None:
+    """The training commands of ``--from-run`` (`read_run_commands`), None without it."""
+    if not args.from_run:
+        return None
+    if args.regions > 1:
+        raise CliError("--from-run trains one basis: it does not combine with --regions")
+    runs = [read_run_commands(run, len(scene.cables), args.every) for run in args.from_run]
+    return np.vstack(runs)
 
 
 def _local_options(args: argparse.Namespace) -> LocalOptions:
@@ -355,6 +396,7 @@ def print_basis(
     table.add_column("value", justify="right")
     rows = [
         ("samples solved (failed)", f"{info['samples']} ({info['samples_failed']})"),
+        ("trained on", "the command box" if info.get("trained_on") != "commands" else "runs"),
         ("modes", str(info["modes"])),
         ("POD energy kept", f"{info['pod_energy_kept']:.8f}"),
         ("ECSW elements / mesh", f"{info['ecsw_elements']} / {basis.n_elements_full}"),

@@ -7,9 +7,10 @@ fingerprint of the model it was built for, and what building it cost.
 
 from __future__ import annotations
 
+import hashlib
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -77,6 +78,10 @@ class ReduceOptions:
     #: `sampling.Continuation.reach`): for a robot whose box mostly has no equilibrium
     #: (docs/reduction.md, "The Trunk").
     max_tension: float | None = None
+    #: None: sample the box (above). (N, n_cables) commands (m): sample the zero command and
+    #: these instead, e.g. the commands of logged runs (`run_commands`): for a robot whose
+    #: runs stay in a small part of a box that does not fit one basis (the Trunk).
+    train_commands: np.ndarray | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("modes", "max_modes"):
@@ -89,6 +94,20 @@ class ReduceOptions:
             raise SettingError("j_tol", f"must be > 0, got {self.j_tol}")
         if self.max_tension is not None and not 0 < self.max_tension < float("inf"):
             raise SettingError("max_tension", f"must be > 0 and finite, got {self.max_tension}")
+        if self.train_commands is not None:
+            cmds = np.asarray(self.train_commands, dtype=np.float64)
+            if cmds.ndim != 2 or len(cmds) == 0 or not np.all(np.isfinite(cmds)):
+                raise SettingError(
+                    "train_commands", "must be a non-empty (N, n_cables) array of finite commands"
+                )
+
+    @property
+    def commands_digest(self) -> str | None:
+        """A digest of `train_commands` (snapshot files record it), None without them."""
+        if self.train_commands is None:
+            return None
+        data = np.ascontiguousarray(self.train_commands, dtype=np.float64).tobytes()
+        return hashlib.sha256(data).hexdigest()[:16]
 
 
 def pod_basis(
@@ -443,4 +462,5 @@ def options_info(options: ReduceOptions) -> dict:
         "max_modes": int(options.max_modes),
         "j_tol": float(options.j_tol),
         "max_tension": None if options.max_tension is None else float(options.max_tension),
+        "trained_on": "box" if options.train_commands is None else "commands",
     }

@@ -4,7 +4,9 @@ The held-out commands are drawn from the workspace the reduction sampled (scramb
 points of the box [0, max_displacement] with another seed, so the training never saw them;
 with the basis' ``max_tension``, pulled back to the part of the box within it as the
 sampling does, `sampling.Continuation.reach`). The full and the reduced model solve each,
-and both give their effector position and J = Wea Waa⁻¹ there.
+and both give their effector position and J = Wea Waa⁻¹ there. A basis trained on given
+commands (runs' commands, ``trained_on = "commands"``) is checked half way between
+consecutive training commands instead (`run_commands.midpoint_commands`).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import numpy as np
 from scipy.stats import qmc
 
 from softservo._fem import FemError
+from softservo.reduction.run_commands import midpoint_commands
 from softservo.reduction.sampling import Continuation, nearest_neighbour_path
 from softservo.robot import Robot
 
@@ -38,8 +41,24 @@ def held_out_points(robot: Robot, n: int, seed: int) -> np.ndarray:
     return sobol.random_base2(int(np.ceil(np.log2(max(n, 2)))))[:n] * limits
 
 
+def basis_held_out_points(full: Robot, basis: Any, n: int, seed: int) -> np.ndarray:
+    """The `n` held-out commands of a `ReducedBasis`.
+
+    Sobol points of its box, or, for a basis trained on given commands, midpoints of
+    consecutive training commands (the zero command, sampled first, left out).
+    """
+    if basis.info.get("trained_on") == "commands":
+        return midpoint_commands(np.asarray(basis.train_commands)[1:], n)
+    return held_out_points(full, n, seed)
+
+
 def held_out_errors(
-    full: Robot, reduced: Any, n: int, seed: int, max_tension: float | None = None
+    full: Robot,
+    reduced: Any,
+    n: int,
+    seed: int,
+    max_tension: float | None = None,
+    points: np.ndarray | None = None,
 ) -> HeldOut:
     """The reduced model's errors at `n` held-out commands of the sampled workspace.
 
@@ -53,8 +72,12 @@ def held_out_errors(
         How many commands, and the seed of their Sobol sequence (not the training seed).
     max_tension : float, optional
         The basis' ``max_tension`` (its info's): commands beyond it are pulled back.
+    points : numpy.ndarray, optional
+        The commands to compare at instead of Sobol points (`basis_held_out_points`).
     """
-    points = nearest_neighbour_path(held_out_points(full, n, seed))
+    if points is None:
+        points = held_out_points(full, n, seed)
+    points = nearest_neighbour_path(points)
     full.reset()
     solver = Continuation(full, full.max_displacement, max_tension)
     rows: list[tuple[np.ndarray, float, float]] = []

@@ -21,12 +21,17 @@ SHIPPED_FOLDER = "reduced"
 #: The command that rebuilds a shipped basis (NAME: the built-in scene).
 REBUILD_COMMAND = "python scripts/build_reduced_bases.py {name}"
 #: The `ReduceOptions` a basis of a built-in robot is built with where they differ from the
-#: defaults. The Trunk's commands are pulled back along their rays to a 2 N tension bound:
-#: most of its 8-cable displacement box folds the body (docs/reduction.md, "The Trunk"; its
-#: basis is built but not shipped, its J being far from the full model's).
+#: defaults. The Trunk's is trained on its default run's commands (`SHIPPED_TRAINING_RUNS`),
+#: with a tighter ECSW that also fits the tangents: most of its 8-cable box folds the body,
+#: and a basis of the box within a tension bound was 100-200% off in J where runs go
+#: (docs/reduction.md, "The Trunk").
 SHIPPED_OPTIONS: dict[str, dict[str, float | int]] = {
-    "trunk": {"max_tension": 2.0, "samples": 40},
+    "trunk": {"modes": 40, "ecsw_tol": 1e-3, "ecsw_tangent_states": 10},
 }
+#: Built-in robots whose basis is trained on the commands of their default closed-loop run
+#: on the simulated robot (``softservo run NAME --steps N``), every `run_commands`
+#: DEFAULT_EVERY-th, instead of on the command box: NAME -> N.
+SHIPPED_TRAINING_RUNS: dict[str, int] = {"trunk": 300}
 #: Seed of the points a shipped basis is checked at (its training uses seed 0).
 HELD_OUT_SEED = 1000
 

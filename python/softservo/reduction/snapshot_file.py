@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from softservo.errors import KeyedError
+from softservo.errors import KeyedError, SettingError
 from softservo.reduction.basis_file import npz_path, read_arrays
 from softservo.reduction.fingerprint import mismatches, scene_fingerprint
 from softservo.reduction.sampling import Snapshots, sample_workspace, workspace_commands
@@ -30,7 +30,7 @@ from softservo.toml_check import SceneError
 
 SNAPSHOT_FORMAT = "softservo-snapshots-1"
 #: The sampling settings a file must match (`ReduceOptions` fields).
-SAMPLING_KEYS = ("samples", "seed", "corners", "faces", "max_tension")
+SAMPLING_KEYS = ("samples", "seed", "corners", "faces", "max_tension", "commands_digest")
 ARRAYS = ("commands", "displacements", "responses", "effectors", "tensions")
 
 
@@ -121,8 +121,19 @@ def sample_options(
     """Sample the workspace `options` describe (a `ReduceOptions`) with `seed`.
 
     The box of cable displacements [0, max_displacement]; with ``options.max_tension`` its
-    part the cables reach within that tension (`sampling.sample_workspace`).
+    part the cables reach within that tension (`sampling.sample_workspace`). With
+    ``options.train_commands``, the zero command and those instead of the box.
     """
+    given = getattr(options, "train_commands", None)
+    if given is not None:
+        given = np.asarray(given, dtype=np.float64)
+        if given.shape[1] != robot.n_cables:
+            raise SettingError(
+                "train_commands",
+                f"has {given.shape[1]} values per command, the scene {robot.n_cables} cables",
+            )
+        points = np.vstack([np.zeros((1, robot.n_cables)), given])
+        return sample_workspace(robot, points, progress, getattr(options, "max_tension", None))
     points = workspace_commands(
         robot.max_displacement,
         options.samples,
