@@ -208,6 +208,8 @@ class ConstrainedAllocation:
         self.regularization = _checks.positive("regularization", regularization)
         self.relax_tension = bool(relax_tension)
         self.relax_weight = _checks.positive("relax_weight", relax_weight)
+        self._bounds_of: ActuatorLimits | None = None
+        self._bounds_cache: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def allocate(
         self, jacobian: np.ndarray, request: np.ndarray, state: ActuatorLoadState
@@ -218,7 +220,7 @@ class ConstrainedAllocation:
         n_e, n = j.shape
         v = _checks.vector("request", request, n_e)
         delta = _checks.vector("state.displacement", state.displacement, n)
-        lower, upper, rate = self.limits.bounds(n)
+        lower, upper, rate = self._bounds(n)
         lo = np.maximum(lower - delta, -rate)
         hi = np.minimum(upper - delta, rate)
         for bad in np.flatnonzero(lo > hi):
@@ -262,9 +264,19 @@ class ConstrainedAllocation:
             residual=float(np.linalg.norm(j @ dx - v)),
             active=active,
             relaxed=relaxed,
-            predicted_tension=_predicted_tension(state, dx),
+            predicted_tension=_predicted_tension(state, dx)
+            if taut is None
+            else np.asarray(state.tension, dtype=np.float64) + taut[0] @ dx,
             seconds=time.perf_counter() - t0,
         )
+
+    def _bounds(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The limits' (lower, upper, rate) for n cables, checked once per limits (frozen)."""
+        if self._bounds_of is not self.limits:
+            self._bounds_of, self._bounds_cache = self.limits, {}
+        if n not in self._bounds_cache:
+            self._bounds_cache[n] = self.limits.bounds(n)
+        return self._bounds_cache[n]
 
     def _tension_rows(
         self, state: ActuatorLoadState, n: int
