@@ -100,7 +100,13 @@ class RunRecorder:
         import rerun as rr
 
         self.rr = rr
-        self.stream = stream
+        self._idle = threading.Event()
+        self._idle.set()
+        # Every log and send of the recorder's jobs waits for the period's idle time: a job
+        # still running when a paced period starts stops at its next call instead of taking
+        # the interpreter back each time the loop releases it (in every solve, every small
+        # NumPy call), which cost the loop's 3-vector norms 0.2 ms each at 240 Hz.
+        self.stream = GatedStream(stream, self._idle)
         self.model, self.plant = model, plant
         self.path = np.asarray(path, dtype=np.float64)
         self.cable_names = list(cable_names)
@@ -116,8 +122,6 @@ class RunRecorder:
         self._batch = series.Batch()
         self._run_time = 0.0
         self._styled = False
-        self._idle = threading.Event()
-        self._idle.set()
         self.worker = LogWorker(gate=self._idle)
 
     @property
@@ -322,6 +326,29 @@ class RunRecorder:
             labels=labels,
             radii=self.rr.Radius.ui_points(2.5),
         )
+
+
+class GatedStream:
+    """A Rerun recording stream whose ``log`` and ``send_columns`` wait until ``gate`` is set.
+
+    Everything else (``set_time``, ``flush``, ``disconnect``...) is the stream's own.
+    """
+
+    def __init__(self, stream: Any, gate: threading.Event) -> None:
+        self._stream, self._gate = stream, gate
+
+    def log(self, *args: Any, **kwargs: Any) -> Any:
+        """The stream's ``log``, once the gate is open."""
+        self._gate.wait()
+        return self._stream.log(*args, **kwargs)
+
+    def send_columns(self, *args: Any, **kwargs: Any) -> Any:
+        """The stream's ``send_columns``, once the gate is open."""
+        self._gate.wait()
+        return self._stream.send_columns(*args, **kwargs)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
 
 
 def _in_3d(path: np.ndarray) -> bool:
