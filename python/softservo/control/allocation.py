@@ -21,6 +21,7 @@ together) lets it keep tension without giving up the motion.
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
@@ -381,23 +382,22 @@ class _Constraints:
         scale: float,
     ) -> None:
         # Box rows interleaved per cable (its lower bound, then its upper one), finite ones only.
-        finite = np.stack([np.isfinite(lo), np.isfinite(hi)], axis=1).ravel()
-        self.cable = np.repeat(np.arange(n), 2)[finite]
-        self.signs = signs = np.tile([1.0, -1.0], n)[finite]
-        reached = np.stack([lo == lower - delta, hi == upper - delta], axis=1).ravel()
-        self.displacement = reached[finite]  # the row is a displacement limit (else a rate one)
-        self.n_box = len(self.cable)
-        blocks = [np.eye(n)[self.cable] * signs[:, None]]
-        rhs = [np.where(signs > 0, lo[self.cable], -hi[self.cable]) / scale]
+        finite = np.empty(2 * n, dtype=bool)
+        finite[0::2], finite[1::2] = np.isfinite(lo), np.isfinite(hi)
+        self._bounds = (lower, upper, delta, lo, hi)  # for the names, made on demand
+        cable, signs, box = _box_rows(n, finite)
+        self.cable, self.signs, self.n_box = cable, signs, len(cable)
         self.tension = taut is not None
+        self.count = self.n_box + (n if self.tension else 0)
+        self.matrix = np.empty((n, self.count))
+        self.rhs = np.empty(self.count)
+        self.matrix[:, : self.n_box] = box
+        self.rhs[: self.n_box] = np.where(signs > 0, lo[cable], -hi[cable]) / scale
         if taut is not None:
             stiff, slack = taut
-            norm = np.linalg.norm(stiff, axis=1)
-            blocks.append(stiff * (scale / norm)[:, None])
-            rhs.append(slack / norm)
-        self.count = self.n_box + (n if self.tension else 0)
-        self.matrix = np.ascontiguousarray(np.vstack(blocks).T)
-        self.rhs = np.concatenate(rhs)
+            norm = np.sqrt(np.einsum("ij,ij->i", stiff, stiff))
+            self.matrix[:, self.n_box :] = (stiff * (scale / norm)[:, None]).T
+            self.rhs[self.n_box :] = slack / norm
 
     def labels(self, limits: ActuatorLimits) -> list[str]:
         """Every row's name."""
@@ -410,9 +410,33 @@ class _Constraints:
     def _label(self, k: int, limits: ActuatorLimits) -> str:
         if k >= self.n_box:
             return f"cable {limits.name(k - self.n_box)}: tension >= min_tension"
-        edge = "lower" if self.signs[k] > 0 else "upper"
-        what = f"{edge} displacement" if self.displacement[k] else "rate"
-        return f"cable {limits.name(int(self.cable[k]))}: {what} limit"
+        lower, upper, delta, lo, hi = self._bounds
+        i = int(self.cable[k])
+        if self.signs[k] > 0:
+            edge, reached = "lower", lo[i] == lower[i] - delta[i]
+        else:
+            edge, reached = "upper", hi[i] == upper[i] - delta[i]
+        what = f"{edge} displacement" if reached else "rate"
+        return f"cable {limits.name(i)}: {what} limit"
+
+
+@functools.lru_cache(maxsize=64)
+def _box_rows_cached(n: int, finite: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    mask = np.frombuffer(finite, dtype=bool)
+    cable = np.repeat(np.arange(n), 2)[mask]
+    signs = np.tile([1.0, -1.0], n)[mask]
+    box = (np.eye(n)[cable] * signs[:, None]).T
+    for array in (cable, signs, box):
+        array.flags.writeable = False  # shared between calls
+    return cable, signs, box
+
+
+def _box_rows(n: int, finite: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The box rows' cables, signs (+1 lower bound, −1 upper) and columns of C (n × rows).
+
+    They depend only on which bounds are finite: made once per pattern.
+    """
+    return _box_rows_cached(n, finite.tobytes())
 
 
 def _predicted_tension(state: ActuatorLoadState, dx: np.ndarray) -> np.ndarray | None:
