@@ -46,7 +46,7 @@ from softservo.builtin import BUILTIN_SCENES
 from softservo.cli import main as cli_main
 from softservo.reduction import load_reduced
 from softservo.reduction.build import DEFAULT_SAMPLES, ReduceOptions, reduce_scene
-from softservo.reduction.held_out import basis_held_out_points, held_out_errors
+from softservo.reduction.held_out import held_out_errors
 from softservo.reduction.run_commands import read_run_commands
 from softservo.reduction.shipped import (
     HELD_OUT_SEED,
@@ -95,9 +95,7 @@ def held_out(names: list[str], n: int) -> int:
         info = reduced.basis.info
         tension = info.get("max_tension")
         t0 = time.perf_counter()
-        full = Robot(scene)
-        points = basis_held_out_points(full, reduced.basis, n, HELD_OUT_SEED)
-        err = held_out_errors(full, reduced, n, HELD_OUT_SEED, tension, points)
+        err = held_out_errors(Robot(scene), reduced, n, HELD_OUT_SEED, tension)
         e_mm, j_pc = err.effector_error * 1e3, err.j_error * 100
         box = "the box" if tension is None else f"the box within {tension:g} N"
         if info.get("trained_on") == "commands":
@@ -133,10 +131,8 @@ def build(name: str, options: ReduceOptions, max_mb: float) -> bool:
         candidate = Path(tmp) / f"{name}.npz"
         candidate.write_bytes(buffer.getvalue())
         reduced = load_reduced(scene, candidate)
-        full = Robot(scene)
-        points = basis_held_out_points(full, reduced.basis, HELD_OUT_POINTS, HELD_OUT_SEED)
         err = held_out_errors(
-            full, reduced, HELD_OUT_POINTS, HELD_OUT_SEED, options.max_tension, points
+            Robot(scene), reduced, HELD_OUT_POINTS, HELD_OUT_SEED, options.max_tension
         )
     if err.j_error.size == 0 or err.j_error.max() > MAX_HELD_OUT_J_ERROR:
         worst = f"{err.j_error.max() * 100:.1f}%" if err.j_error.size else "no point solved"

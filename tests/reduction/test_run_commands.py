@@ -82,6 +82,8 @@ def test_a_basis_trained_on_a_run_fits_between_its_commands(tmp_path, capsys):
     assert len(points) == 6 and not any(np.isclose(trained, p).all(axis=1).any() for p in points)
     err = held_out_errors(full, load_reduced(scene, out), 6, 1, points=points)
     assert err.failed == 0 and err.reduced_failed == 0
+    by_default = held_out_errors(full, load_reduced(scene, out), 6, 1)  # the basis' own points
+    np.testing.assert_array_equal(by_default.commands, err.commands)
     assert err.effector_error.max() < 1e-4  # 0.1 mm between the training commands
 
 

@@ -396,7 +396,7 @@ def print_basis(
     table.add_column("value", justify="right")
     rows = [
         ("samples solved (failed)", f"{info['samples']} ({info['samples_failed']})"),
-        ("trained on", "the command box" if info.get("trained_on") != "commands" else "runs"),
+        ("trained on", "runs" if info.get("trained_on") == "commands" else "the command box"),
         ("modes", str(info["modes"])),
         ("POD energy kept", f"{info['pod_energy_kept']:.8f}"),
         ("ECSW elements / mesh", f"{info['ecsw_elements']} / {basis.n_elements_full}"),

@@ -73,10 +73,17 @@ def held_out_errors(
     max_tension : float, optional
         The basis' ``max_tension`` (its info's): commands beyond it are pulled back.
     points : numpy.ndarray, optional
-        The commands to compare at instead of Sobol points (`basis_held_out_points`).
+        The commands to compare at; default: the reduced robot's basis' own held-out
+        commands (`basis_held_out_points`: the midpoints of a basis trained on runs), else
+        Sobol points of the box.
     """
     if points is None:
-        points = held_out_points(full, n, seed)
+        basis = getattr(reduced, "basis", None)
+        points = (
+            held_out_points(full, n, seed)
+            if basis is None
+            else basis_held_out_points(full, basis, n, seed)
+        )
     points = nearest_neighbour_path(points)
     full.reset()
     solver = Continuation(full, full.max_displacement, max_tension)

@@ -133,7 +133,16 @@ def sample_options(
                 f"has {given.shape[1]} values per command, the scene {robot.n_cables} cables",
             )
         points = np.vstack([np.zeros((1, robot.n_cables)), given])
-        return sample_workspace(robot, points, progress, getattr(options, "max_tension", None))
+    else:
+        points = workspace_commands(
+            robot.max_displacement,
+            options.samples,
+            seed,
+            robot.cable_names,
+            options.corners,
+            options.faces,
+        )
+    return sample_workspace(robot, points, progress, getattr(options, "max_tension", None))
     points = workspace_commands(
         robot.max_displacement,
         options.samples,
