@@ -40,7 +40,6 @@ from softservo.control import (
     PseudoInverseAllocation,
 )
 from softservo.reduction import load_reduced
-from softservo.reduction.run_commands import read_run_commands
 from softservo.reduction.shipped import shipped_basis_path
 
 State = tuple[np.ndarray, np.ndarray, ActuatorLoadState]
@@ -58,13 +57,12 @@ def run_states(scene_name: str, n_states: int) -> list[State]:
             status = cli_main([*argv, "--model-order", "reduced", "--out", tmp, "--no-plots"])
         if status:
             raise SystemExit(f"{scene_name}: its default run failed")
-        commands = read_run_commands(tmp, len(scene.cables))
         lines = [json.loads(t) for t in (Path(tmp) / "steps.jsonl").read_text().splitlines()]
     model = load_reduced(scene, basis)
     states = []
-    for k, command in enumerate(commands):
+    for line in lines[::10]:  # every 10th step's command, measurement and desired point
+        command = np.asarray(line["delta_a_model"], dtype=np.float64)
         model.set_cable_displacement(command)
-        line = lines[10 * k]
         request = np.asarray(line["desired_next"]) - np.asarray(line["measured"])
         state = ActuatorLoadState(command, model.cable_tension(), model.compliance()[0])
         states.append((model.jacobian().copy(), 0.5 * request, state))
