@@ -6,13 +6,15 @@ Run:  .venv/bin/python benchmarks/bench_allocation.py [--scene trunk] [--states 
 At states along the scene's default closed-loop run (the built-in scene's shipped reduced
 model solved at every 10th command of a run made here on the simulated robot with
 ``--model-order reduced``: its Ĵ, Waa and tensions), each allocator solves controller 1's
-request of that step: `softservo.control.ConstrainedAllocation` (the one the controllers
-use), the same QP set up row by row in Python (``baseline/allocation_rows.py``: its
-set-up before) and, for scale, the paper's pseudo-inverse (eq. (11),
-`PseudoInverseAllocation`). The three alternate at every repeat, so a drifting load hits
-them alike; printed are the medians over all solves (µs, wall time), the ratio of the
-baseline to the QP, and the largest difference between the two QPs' increments (they solve
-the same problem). Run it with nothing else on the machine to quote it.
+request of that step: `softservo.control.ConstrainedAllocation` as the controllers use it
+(set up and solved in the C++ core), the same class with ``solver="quadprog"`` (NumPy's
+set-up, quadprog's solve: what it did before), the same QP set up row by row in Python
+(``baseline/allocation_rows.py``: the set-up before that) and, for scale, the paper's
+pseudo-inverse (eq. (11), `PseudoInverseAllocation`). The four alternate at every repeat,
+so a drifting load hits them alike; printed are the medians over all solves (µs, wall
+time), the ratios to the core's QP, and the largest difference between the core's
+increments and the other two QPs' (they solve the same problem). Run it with nothing else
+on the machine to quote it.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import json
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -70,24 +73,35 @@ def run_states(scene_name: str, n_states: int) -> list[State]:
 
 
 def measure(states: list[State], limits: ActuatorLimits, repeats: int) -> dict:
-    qp, pinv = ConstrainedAllocation(limits), PseudoInverseAllocation()
-    times: dict[str, list[float]] = {"qp": [], "rows": [], "pinv": []}
-    worst = 0.0
+    core = ConstrainedAllocation(limits)
+    numpy_qp = ConstrainedAllocation(limits, solver="quadprog")
+    pinv = PseudoInverseAllocation()
+    solvers: dict[str, Callable[[np.ndarray, np.ndarray, ActuatorLoadState], np.ndarray]] = {
+        "core": lambda j, v, st: core.allocate(j, v, st).increment,
+        "quadprog": lambda j, v, st: numpy_qp.allocate(j, v, st).increment,
+        "rows": lambda j, v, st: allocate_rows(limits, j, v, st)[0],
+        "pinv": lambda j, v, st: pinv.allocate(j, v, st).increment,
+    }
+    times: dict[str, list[float]] = {k: [] for k in solvers}
+    worst = dict.fromkeys(("quadprog", "rows"), 0.0)
     for _ in range(repeats):
         for j, v, st in states:
-            t0 = time.perf_counter()
-            new = qp.allocate(j, v, st).increment
-            t1 = time.perf_counter()
-            old, _ = allocate_rows(limits, j, v, st)
-            t2 = time.perf_counter()
-            pinv.allocate(j, v, st)
-            t3 = time.perf_counter()
-            times["qp"].append(t1 - t0)
-            times["rows"].append(t2 - t1)
-            times["pinv"].append(t3 - t2)
-            worst = max(worst, float(np.abs(new - old).max() / max(np.abs(old).max(), 1e-12)))
+            out = {}
+            for name, solve in solvers.items():  # alternated: a drifting load hits all alike
+                t0 = time.perf_counter()
+                out[name] = solve(j, v, st)
+                times[name].append(time.perf_counter() - t0)
+            size = max(np.abs(out["rows"]).max(), 1e-12)
+            for name in worst:
+                diff = float(np.abs(out["core"] - out[name]).max() / size)
+                worst[name] = max(worst[name], diff)
     med = {k: float(np.median(v) * 1e6) for k, v in times.items()}
-    return {"median_us": med, "ratio_rows_to_qp": med["rows"] / med["qp"], "max_rel_diff": worst}
+    return {
+        "median_us": med,
+        "ratio_quadprog_to_core": med["quadprog"] / med["core"],
+        "ratio_rows_to_core": med["rows"] / med["core"],
+        "max_rel_diff": worst,
+    }
 
 
 def main() -> int:
@@ -112,13 +126,18 @@ def main() -> int:
         return 0
     t = Table(title=f"allocation per solve on the {args.scene} ({len(scene.cables)} cables; "
               f"{args.states} states x {args.repeats} repeats, µs median)")  # fmt: skip
-    for name in ("QP (ConstrainedAllocation)", "QP set up row by row", "pseudo-inverse", "ratio"):
+    columns = ("QP in the core (default)", "QP: NumPy + quadprog", "QP set up row by row",
+               "pseudo-inverse", "quadprog / core", "row by row / core")  # fmt: skip
+    for name in columns:
         t.add_column(name, justify="right")
     m = result["median_us"]
-    t.add_row(f"{m['qp']:.1f}", f"{m['rows']:.1f}", f"{m['pinv']:.1f}",
-              f"{result['ratio_rows_to_qp']:.2f}x")  # fmt: skip
+    ratios = (result["ratio_quadprog_to_core"], result["ratio_rows_to_core"])
+    t.add_row(*(f"{m[k]:.1f}" for k in ("core", "quadprog", "rows", "pinv")),
+              *(f"{r:.2f}x" for r in ratios))  # fmt: skip
     Console().print(t)
-    print(f"largest relative difference of the two QPs' increments: {result['max_rel_diff']:.1e}")
+    diff = result["max_rel_diff"]
+    print("largest relative difference of the increments from the core's: "
+          f"quadprog {diff['quadprog']:.1e}, row by row {diff['rows']:.1e}")  # fmt: skip
     return 0
 
 

@@ -85,5 +85,6 @@ void define_model(py::module_& m);
 void define_workspace(py::module_& m);
 void define_reduced(py::module_& m);
 void define_regions(py::module_& m);
+void define_allocation(py::module_& m);
 
 }  // namespace bindings

@@ -13,6 +13,7 @@ PYBIND11_MODULE(_fem, m) {
   bindings::define_workspace(m);
   bindings::define_reduced(m);
   bindings::define_regions(m);
+  bindings::define_allocation(m);
   m.def("set_factor_threads", &fem::set_factor_threads, py::arg("n"),
         "Threads CHOLMOD and its BLAS may use per factorisation (default 1).");
   m.def("factor_threads", &fem::factor_threads);

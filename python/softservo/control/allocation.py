@@ -30,12 +30,16 @@ import numpy as np
 import quadprog
 import scipy.optimize
 
+from softservo import _fem
 from softservo.control import _checks
 from softservo.control.limits import ActuatorLimits
 
 #: Singular values of Ĵ below RCOND × (largest one) are treated as zero by `pseudo_inverse`:
 #: a direction the model says the cables can hardly move would otherwise get huge increments.
 RCOND = 1e-6
+#: The solvers of `ConstrainedAllocation`: the core's (set-up and solve in C++) or quadprog's.
+SOLVERS = ("core", "quadprog")
+_SOLVED = 0  # `softservo._fem.allocate_taut`'s status of a solved problem
 
 
 def pseudo_inverse(jacobian: np.ndarray, rcond: float = RCOND) -> np.ndarray:
@@ -172,9 +176,12 @@ class PseudoInverseAllocation:
 class ConstrainedAllocation:
     """Allocation as a small QP keeping cables taut within displacement and rate limits.
 
-    See the module docstring for the problem. Solved with quadprog (Goldfarb-Idnani dual
-    active set) in scaled variables; infeasibility is diagnosed with a small LP that names
-    the cable whose constraint cannot be met.
+    See the module docstring for the problem (docs/control.md, "Allocation"). Set up and
+    solved in scaled variables by Goldfarb and Idnani's dual active-set method in the C++ core
+    (`softservo._fem.allocate_taut`; about 10 µs for 8 cables, where NumPy's set-up and
+    quadprog take 90-150); a problem it finds infeasible is handed to quadprog, set up with
+    NumPy, and only then called infeasible, diagnosed with a small LP that names the cable
+    whose constraint cannot be met.
 
     Parameters
     ----------
@@ -187,6 +194,11 @@ class ConstrainedAllocation:
         When the tension constraints cannot all hold (e.g. a slack cable that the rate limit
         does not let tighten in one step), solve with them as heavily penalised soft
         constraints and report them in ``relaxed`` instead of raising.
+    relax_weight : float
+        The soft constraints' weight relative to ‖ĴᵀĴ‖₂ (``relax_tension`` only).
+    solver : {"core", "quadprog"}
+        "core" (default) solves in C++; "quadprog" sets the QP up with NumPy and solves it
+        with quadprog (the same problem: the increments agree to about 1e-10 relative).
 
     Examples
     --------
@@ -204,7 +216,11 @@ class ConstrainedAllocation:
         regularization: float = 1e-6,
         relax_tension: bool = False,
         relax_weight: float = 1e6,
+        solver: str = "core",
     ) -> None:
+        if solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, got {solver!r}")
+        self.solver = solver
         self.limits = limits if limits is not None else ActuatorLimits()
         self.regularization = _checks.positive("regularization", regularization)
         self.relax_tension = bool(relax_tension)
@@ -217,6 +233,13 @@ class ConstrainedAllocation:
     ) -> AllocationResult:
         """Solve the QP for Δδ_a; raise `InfeasibleAllocationError` naming the constraint."""
         t0 = time.perf_counter()
+        if self.solver == "core":
+            solved = self._allocate_in_core(jacobian, request, state, t0)
+            if solved is not None:
+                return solved
+        # Checked one argument at a time, so that a bad one is named; solved by quadprog when
+        # asked for or when the core found no solution (quadprog then solves, relaxes or
+        # raises the named infeasibility).
         j = _checks.matrix("jacobian", jacobian)
         n_e, n = j.shape
         v = _checks.vector("request", request, n_e)
@@ -230,19 +253,78 @@ class ConstrainedAllocation:
                 f"cable {self.limits.name(k)}: displacement {delta[k]:.6g} m cannot reach "
                 f"[{lower[k]:.6g}, {upper[k]:.6g}] m within the rate limit {rate[k]:.6g} m/step"
             )
-        taut = self._tension_rows(state, n)
+        tension = self._tension_state(state, n)
+        names = _RowNames(n, (lower, upper, delta, lo, hi), tension is not None)
+        dx, active, relaxed, predicted = self._solve_quadprog(j, v, lo, hi, tension, names)
+        return AllocationResult(
+            increment=dx,
+            residual=float(np.linalg.norm(j @ dx - v)),
+            active=active,
+            relaxed=relaxed,
+            predicted_tension=_predicted_tension(state, dx) if predicted is None else predicted,
+            seconds=time.perf_counter() - t0,
+        )
 
+    def _allocate_in_core(
+        self, jacobian: np.ndarray, request: np.ndarray, state: ActuatorLoadState, t0: float
+    ) -> AllocationResult | None:
+        """The core's solution, or None for the checked path (bad input, no solution).
+
+        The core checks sizes and finiteness itself; whatever it refuses goes the checked
+        path, whose messages name the argument (its checks cost more than the core's solve).
+        """
+        j = np.asarray(jacobian, dtype=np.float64)
+        delta = np.asarray(state.displacement, dtype=np.float64)
+        if j.ndim != 2 or delta.shape != (j.shape[1],):
+            return None
+        lower, upper, rate = self._bounds(j.shape[1])
+        lo = np.maximum(lower - delta, -rate)
+        hi = np.minimum(upper - delta, rate)
+        min_tension = self.limits.min_tension
+        taut = min_tension is not None
+        given = state.tension is not None and state.actuator_compliance is not None
+        if min_tension is not None and not (min_tension >= 0 and given):
+            return None  # the checked path names what is missing
+        try:
+            status, dx, rows, predicted, residual = _fem.allocate_taut(
+                j, request, lo, hi, state.tension if taut else None,
+                state.actuator_compliance if taut else None,
+                float(min_tension or 0.0), self.regularization, RCOND,
+            )  # fmt: skip
+        except (ValueError, TypeError):
+            return None
+        if status != _SOLVED:
+            return None
+        names = _RowNames(j.shape[1], (lower, upper, delta, lo, hi), taut)
+        return AllocationResult(
+            increment=dx,
+            residual=residual,
+            active=names.active_labels(rows, self.limits),
+            predicted_tension=predicted,
+            seconds=time.perf_counter() - t0,
+        )
+
+    def _solve_quadprog(
+        self,
+        j: np.ndarray,
+        v: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        tension: tuple[np.ndarray, np.ndarray] | None,
+        names: _RowNames,
+    ) -> tuple[np.ndarray, tuple[str, ...], tuple[str, ...], np.ndarray | None]:
+        """The QP set up with NumPy and solved by quadprog: increment, active, relaxed, λ."""
+        n_e, n = j.shape
+        taut = None if tension is None else self._tension_rows(*tension)
         # Scale to the size of what is asked so the QP is O(1): quadprog's tolerances are
         # absolute, and increments are ~1e-4 m.
         jjt = j @ j.T
         eig = np.linalg.eigvalsh(jjt) if n_e else np.zeros(1)
         scale = float(np.abs(_minimum_norm(j, v, jjt, eig)).max())
-        if taut is not None:
-            waa = np.asarray(state.actuator_compliance, dtype=np.float64)
-            scale = max(scale, float(np.abs(waa @ np.maximum(taut[1], 0.0)).max()))
+        if tension is not None and taut is not None:  # (both or neither)
+            scale = max(scale, float(np.abs(tension[1] @ np.maximum(taut[1], 0.0)).max()))
         scale = max(scale, 1e-12)
-        rows = _Constraints(n, lower, upper, delta, lo, hi, taut, scale)
-
+        rows = _Constraints(names, lo, hi, taut, scale)
         g = j.T @ j
         # ‖ĴᵀĴ‖₂ = the largest eigenvalue of ĴĴᵀ (n_e × n_e: no SVD of the n_a × n_a matrix)
         g.flat[:: n + 1] += self.regularization * max(float(eig[-1]), 1e-12)
@@ -256,20 +338,12 @@ class ConstrainedAllocation:
                 raise
             if not self.relax_tension:
                 raise InfeasibleAllocationError(self._diagnose(*taut, lo, hi)) from None
-            labels = rows.labels(self.limits)
-            x, iact, relaxed = self._solve_relaxed(g, a, c, b, rows.n_box, labels, scale)
+            labels = names.labels(self.limits)
+            x, iact, relaxed = self._solve_relaxed(g, a, c, b, names.n_box, labels, scale)
         dx = x[:n] * scale
-        active = rows.active_labels(iact, self.limits)
-        return AllocationResult(
-            increment=dx,
-            residual=float(np.linalg.norm(j @ dx - v)),
-            active=active,
-            relaxed=relaxed,
-            predicted_tension=_predicted_tension(state, dx)
-            if taut is None
-            else np.asarray(state.tension, dtype=np.float64) + taut[0] @ dx,
-            seconds=time.perf_counter() - t0,
-        )
+        active = names.active_labels(np.asarray(iact) - 1, self.limits)
+        predicted = None if tension is None or taut is None else tension[0] + taut[0] @ dx
+        return dx, active, relaxed, predicted
 
     def _bounds(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The limits' (lower, upper, rate) for n cables, checked once per limits (frozen)."""
@@ -279,10 +353,10 @@ class ConstrainedAllocation:
             self._bounds_cache[n] = self.limits.bounds(n)
         return self._bounds_cache[n]
 
-    def _tension_rows(
+    def _tension_state(
         self, state: ActuatorLoadState, n: int
     ) -> tuple[np.ndarray, np.ndarray] | None:
-        """Waa⁻¹ and λ_min − λ, or None when tautness is not constrained."""
+        """λ and Waa checked, or None when tautness is not constrained."""
         if self.limits.min_tension is None:
             return None
         if state.tension is None or state.actuator_compliance is None:
@@ -292,11 +366,20 @@ class ConstrainedAllocation:
             )
         lam = _checks.vector("state.tension", state.tension, n)
         waa = _checks.matrix("state.actuator_compliance", state.actuator_compliance, (n, n))
+        return lam, waa
+
+    def _min_tension(self, tension: tuple[np.ndarray, np.ndarray] | None) -> float:
+        if tension is None or self.limits.min_tension is None:
+            return 0.0
+        return _checks.non_negative("min_tension", self.limits.min_tension)
+
+    def _tension_rows(self, lam: np.ndarray, waa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Waa⁻¹ and λ_min − λ: the tension rows' matrix and right-hand side."""
         try:
-            stiff = np.linalg.solve(waa, np.eye(n))
+            stiff = np.linalg.solve(waa, np.eye(len(lam)))
         except np.linalg.LinAlgError:
             raise ValueError("state.actuator_compliance (Waa) is singular") from None
-        return stiff, _checks.non_negative("min_tension", self.limits.min_tension) - lam
+        return stiff, self._min_tension((lam, waa)) - lam
 
     def _diagnose(self, stiff: np.ndarray, need: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> str:
         """Name the cable whose tautness fails worst at the best compromise (an LP)."""
@@ -363,49 +446,35 @@ def _minimum_norm(j: np.ndarray, v: np.ndarray, jjt: np.ndarray, eig: np.ndarray
     return pseudo_inverse(j) @ v
 
 
-class _Constraints:
-    """The QP's inequality rows Cᵀ x >= b (quadprog's convention: C is n × m) and their names.
+class _RowNames:
+    """The QP's rows in their order (docs/control.md, "Allocation") and their names.
 
     Box rows first (a lower then an upper bound per cable, where finite), then one tension
-    row per cable. Names are made only for the rows asked about (active or relaxed ones).
+    row per cable when tautness is constrained. Names are made only for the rows asked about.
     """
 
     def __init__(
         self,
         n: int,
-        lower: np.ndarray,
-        upper: np.ndarray,
-        delta: np.ndarray,
-        lo: np.ndarray,
-        hi: np.ndarray,
-        taut: tuple[np.ndarray, np.ndarray] | None,
-        scale: float,
+        bounds: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+        tension: bool,
     ) -> None:
-        # Box rows interleaved per cable (its lower bound, then its upper one), finite ones only.
+        lo, hi = bounds[3], bounds[4]
         finite = np.empty(2 * n, dtype=bool)
         finite[0::2], finite[1::2] = np.isfinite(lo), np.isfinite(hi)
-        self._bounds = (lower, upper, delta, lo, hi)  # for the names, made on demand
-        cable, signs, box = _box_rows(n, finite)
-        self.cable, self.signs, self.n_box = cable, signs, len(cable)
-        self.tension = taut is not None
-        self.count = self.n_box + (n if self.tension else 0)
-        self.matrix = np.empty((n, self.count))
-        self.rhs = np.empty(self.count)
-        self.matrix[:, : self.n_box] = box
-        self.rhs[: self.n_box] = np.where(signs > 0, lo[cable], -hi[cable]) / scale
-        if taut is not None:
-            stiff, slack = taut
-            norm = np.sqrt(np.einsum("ij,ij->i", stiff, stiff))
-            self.matrix[:, self.n_box :] = (stiff * (scale / norm)[:, None]).T
-            self.rhs[self.n_box :] = slack / norm
+        self._bounds = bounds  # lower, upper, delta, lo, hi: for the names, made on demand
+        self.cable, self.signs, self.box = _box_rows(n, finite)
+        self.n_box = len(self.cable)
+        self.tension = tension
+        self.count = self.n_box + (n if tension else 0)
 
     def labels(self, limits: ActuatorLimits) -> list[str]:
         """Every row's name."""
         return [self._label(k, limits) for k in range(self.count)]
 
-    def active_labels(self, iact: np.ndarray, limits: ActuatorLimits) -> tuple[str, ...]:
-        """The names of quadprog's active rows (``iact``: 1-based, 0 unused)."""
-        return tuple(self._label(i - 1, limits) for i in iact if 0 < i <= self.count)
+    def active_labels(self, rows: np.ndarray, limits: ActuatorLimits) -> tuple[str, ...]:
+        """The names of the active rows (0-based; entries out of range are unused slots)."""
+        return tuple(self._label(int(k), limits) for k in rows if 0 <= k < self.count)
 
     def _label(self, k: int, limits: ActuatorLimits) -> str:
         if k >= self.n_box:
@@ -418,6 +487,32 @@ class _Constraints:
             edge, reached = "upper", hi[i] == upper[i] - delta[i]
         what = f"{edge} displacement" if reached else "rate"
         return f"cable {limits.name(i)}: {what} limit"
+
+
+class _Constraints:
+    """The QP's inequality rows Cᵀ x >= b (quadprog's convention: C is n × m), scaled.
+
+    In the order of `_RowNames`; x = Δ / scale, every tension row normalised.
+    """
+
+    def __init__(
+        self,
+        names: _RowNames,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        taut: tuple[np.ndarray, np.ndarray] | None,
+        scale: float,
+    ) -> None:
+        n, n_box = len(lo), names.n_box
+        self.matrix = np.empty((n, names.count))
+        self.rhs = np.empty(names.count)
+        self.matrix[:, :n_box] = names.box
+        self.rhs[:n_box] = np.where(names.signs > 0, lo[names.cable], -hi[names.cable]) / scale
+        if taut is not None:
+            stiff, slack = taut
+            norm = np.sqrt(np.einsum("ij,ij->i", stiff, stiff))
+            self.matrix[:, n_box:] = (stiff * (scale / norm)[:, None]).T
+            self.rhs[n_box:] = slack / norm
 
 
 @functools.lru_cache(maxsize=64)

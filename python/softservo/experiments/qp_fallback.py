@@ -1,12 +1,15 @@
-"""The taut-cable QP with a second solver for the cases quadprog gets wrong.
+"""The taut-cable QP with a last solver for the cases the QP solvers get wrong.
 
+`ConstrainedAllocation` solves in the C++ core and hands what it cannot solve to quadprog.
 quadprog (Goldfarb-Idnani) declares some feasible problems inconsistent when the tension
 rows Waa⁻¹ are nearly dependent: on the Trunk a short cable runs along the first half of
 the long cable beside it (the same nine points), so their columns of Waa nearly coincide,
 and with every cable held just taut several such rows are active at once. The LP that
 `ConstrainedAllocation` then runs to name the failing cable finds the constraints
 satisfiable with margin (measured: 2.2 N), so the QP is re-solved by SLSQP; only when that
-fails too is the error raised.
+fails too is the error raised. (The core's solver, the same method with its directions
+recomputed by QR at each change, solved all 2,595 allocations of a 1,200-step Trunk run at
+240 Hz; the same run with quadprog first had 12 called inconsistent.)
 """
 
 from __future__ import annotations
