@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 
 import pytest
@@ -62,6 +63,10 @@ def test_reduced_model_chosen_and_every_period_budgeted(tmp_path):
         assert line["bus_write_s"] > 0 and line["bus_read_s"] > 0
         assert line["slack_s"] <= 1 / 40
         assert "model_age_periods" not in line
+        # the wait for a fresh frame: at most new_frame_wait (half a period), and at most
+        # what the period's work after it leaves (the first limits: new_frame_wait itself)
+        assert 0 <= line["marker_wait_limit_s"] <= 0.5 / 40 + 1e-12
+        assert line["marker_wait_s"] <= line["marker_wait_limit_s"] + 0.01
     budget = summary["realtime"]["budget"]
     assert budget["steps"] == 40 and budget["period_ms"] == pytest.approx(25.0)
     assert budget["deadline_misses"] == sum(line["deadline_miss"] for line in lines)
@@ -75,6 +80,9 @@ def test_reduced_model_chosen_and_every_period_budgeted(tmp_path):
     assert full["realtime"]["budget"]["model_age_periods"]["max"] == max(ages)
     if rerun_available():  # meshes at most 30 times a second of a paced run
         assert summary["recording"]["every"] == 2 and full["recording"]["every"] == 7
+        if hasattr(os, "SCHED_IDLE") and os.path.isdir("/proc/self/task"):
+            # Rerun's threads and the recorder's worker, below the loop while it ran
+            assert summary["recording"]["threads_at_idle_priority"] >= 2
 
 
 def test_rate_without_a_robot_is_refused(tmp_path):

@@ -32,6 +32,7 @@ from softservo.hardware.first_marker import (
     check_initial_error,
     wait_first_marker,
 )
+from softservo.hardware.frame_wait import FrameWaitLimit
 from softservo.hardware.markers import MarkerReading
 from softservo.hardware.robot_file import (
     MarkerSettings,
@@ -93,7 +94,10 @@ class HardwareRobot:
         self.rate_hz = float(robot_file.rate_hz)
         wait = robot_file.markers.new_frame_wait
         self.new_frame_wait = 0.5 / self.rate_hz if wait is None else float(wait)
+        self.frame_wait = FrameWaitLimit(1.0 / self.rate_hz, self.new_frame_wait)
         self._waited = 0.0
+        self._wait_limit = self.new_frame_wait
+        self._read_end: float | None = None  # this period's read ended (perf_counter)
         lower, upper, speed = self._file_limits()
         self.cable_ranges = CableRanges.of_scene(scene).narrowed(
             lower=lower, upper=upper, why=f"robot file {robot_file.path.name}"
@@ -166,11 +170,14 @@ class HardwareRobot:
 
         Waits up to ``[markers] new_frame_wait`` (default half a period) for a frame that
         arrived after the last command, so a tracker streaming at the control rate, or a
-        robot answering late, is read after that command, not a period behind it.
+        robot answering late, is read after that command, not a period behind it; never so
+        long that the rest of the period's work would overrun it (`FrameWaitLimit`).
         """
         t0 = time.perf_counter()
-        reading = self.markers.read(wait_s=self.new_frame_wait)
-        self._waited = time.perf_counter() - t0
+        self._wait_limit = self.frame_wait.seconds
+        reading = self.markers.read(wait_s=self._wait_limit)
+        self._read_end = time.perf_counter()
+        self._waited = self._read_end - t0
         self._reading = reading
         now = time.monotonic() - self._t0
         lost_for = self._loss.update(reading.valid, now)
@@ -207,6 +214,9 @@ class HardwareRobot:
         else:
             self._present = self._from_servo(self.bus.read_present())
         t3 = time.perf_counter()
+        if self._read_end is not None:  # the period's work after its read
+            self.frame_wait.book(t3 - self._read_end)
+            self._read_end = None
         reading = self._reading
         self._step_log = {
             "bus_write_s": t2 - t1,
@@ -218,6 +228,7 @@ class HardwareRobot:
             "marker_frame": None if reading is None else reading.frame,
             "marker_valid": None if reading is None else bool(reading.valid),
             "marker_wait_s": self._waited,
+            "marker_wait_limit_s": self._wait_limit,
             "marker_why": "" if reading is None else reading.why,
             "command_sent": [float(v) for v in command],
             "command_clamped": bool(np.any(np.abs(command - wanted) > 1e-12)),

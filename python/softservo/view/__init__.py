@@ -27,6 +27,7 @@ from softservo.view.options import (
     viewer_url,
 )
 from softservo.view.recorder import NullRecorder, RunRecorder
+from softservo.view.threads import started_at_idle
 
 #: Most points of the desired path drawn (a longer path is sampled evenly).
 MAX_PATH_POINTS = 20_000
@@ -64,7 +65,8 @@ def open_recorder(
         The run's steps (the path is drawn over them).
     rate_hz : float, optional
         A paced run's rate: without ``options.every``, meshes at most
-        `PACED_MESH_FRAMES_HZ` times a second (`paced_mesh_interval`).
+        `PACED_MESH_FRAMES_HZ` times a second (`paced_mesh_interval`), and the recording's
+        threads at idle priority (`softservo.view.threads`).
     """
     options = options or ViewOptions()
     if not options.record and options.live is None:
@@ -72,14 +74,25 @@ def open_recorder(
     if not rerun_available():
         return NullRecorder(f"no recording: {missing_view('the 3-D recording')}")
     try:
-        stream, description = _open_stream(options, Path(folder), scene)
         n = min(int(steps) + 1, MAX_PATH_POINTS)
         ks = np.unique(np.linspace(0, int(steps), n).round().astype(int))
         path = np.array([trajectory.position(int(k)) for k in ks])
         names = list(getattr(model, "cable_names", []))
         model_body: Body | None = robot_body(scene, model)
         every = options.every if options.every is not None else paced_mesh_interval(rate_hz)
-        return RunRecorder(stream, model_body, plant_body(plant), path, names, every, description)
+
+        def start() -> RunRecorder:
+            stream, description = _open_stream(options, Path(folder), scene)
+            bodies = (model_body, plant_body(plant))
+            return RunRecorder(stream, *bodies, path, names, every, description)
+
+        if rate_hz is None:
+            return start()
+        # a paced run: the recording's threads run on the time the loop leaves
+        recorder, lowered = started_at_idle(start)
+        recorder.idle_threads = lowered
+        recorder.description["threads_at_idle_priority"] = len(recorder.idle_threads)
+        return recorder
     except Exception as exc:  # the recording is an aid: without it the run still goes
         return NullRecorder(f"no recording: {type(exc).__name__}: {exc}")
 

@@ -26,6 +26,7 @@ import numpy as np
 from softservo.control.records import StepRecord
 from softservo.view import colors, paths, series
 from softservo.view.geometry import Body
+from softservo.view.threads import restore_normal
 from softservo.view.worker import CLOSE_TIMEOUT_S, LogWorker
 
 P = ParamSpec("P")
@@ -112,6 +113,7 @@ class RunRecorder:
         self.cable_names = list(cable_names)
         self.every = int(every)
         self.description = dict(description or {})
+        self.idle_threads: list[int] = []  # lowered to idle priority for a paced run
         self.steps = 0
         self.skipped_meshes = 0
         self._failure: str | None = None
@@ -168,6 +170,7 @@ class RunRecorder:
 
     def on_end(self, ended: str) -> None:
         """Queue the run's end (and the final meshes if not logged); write all; close the file."""
+        restore_normal(self.idle_threads)  # the rest is written at the normal priority
         self._queue_end(ended)
         if not self.worker.close():
             self._failure = self.failure or (
