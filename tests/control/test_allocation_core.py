@@ -134,3 +134,38 @@ def test_without_rows_the_core_gives_the_regularised_least_squares():
     assert status == SOLVED and len(active) == 0 and predicted is None
     np.testing.assert_allclose(dx, np.linalg.solve(g, jac.T @ v), rtol=1e-8)
     assert residual == pytest.approx(float(np.abs(jac @ dx - v)[0]))
+
+
+@pytest.mark.parametrize("jacobian_scale", [0.0, 1e-6, 1e-8])
+def test_a_nearly_zero_jacobian_still_keeps_every_cable_taut(jacobian_scale):
+    for seed in range(40):
+        jac, request, state, limits = _problem(seed, taut=True)
+        jac = jac * jacobian_scale
+        core, theirs = (
+            _solve("core", jac, request, state, limits),
+            _solve("quadprog", jac, request, state, limits),
+        )
+        assert type(core) is type(theirs), f"seed {seed}"
+        if isinstance(core, Exception):
+            continue
+        assert (core.predicted_tension >= 0.1 - 1e-8).all(), f"seed {seed}"
+        scale = max(np.abs(theirs.increment).max(), 1e-12)
+        np.testing.assert_allclose(core.increment, theirs.increment, atol=1e-6 * scale)
+
+
+def test_the_fast_path_gives_what_the_checked_path_gives_at_its_edges():
+    jac, request, state, _ = _problem(5, taut=True)
+    free = ActuatorLimits(lower=-np.inf, min_tension=None)
+    core = ConstrainedAllocation(free).allocate(jac, request, state)
+    theirs = ConstrainedAllocation(free, solver="quadprog").allocate(jac, request, state)
+    # without tension rows the tension is still predicted from the state's λ and Waa
+    np.testing.assert_allclose(core.predicted_tension, theirs.predicted_tension, rtol=1e-8)
+    with pytest.raises(ValueError):  # no cable at all: refused, not a crash
+        ConstrainedAllocation(free).allocate(np.zeros((1, 0)), np.zeros(1), ActuatorLoadState(
+            np.zeros(0)
+        ))  # fmt: skip
+    bounded = ActuatorLimits(lower=0.0, upper=0.02, min_tension=None)
+    n = jac.shape[1]
+    infinite = ActuatorLoadState(np.r_[np.inf, np.zeros(n - 1)])
+    with pytest.raises(ValueError, match=r"state\.displacement"):
+        ConstrainedAllocation(bounded).allocate(jac, request, infinite)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import subprocess
 
 import pytest
@@ -19,6 +18,7 @@ from softservo.cli import run as run_cli
 from softservo.cli.common import CliError
 from softservo.experiments.loop_budget import BUDGET_FIELDS
 from softservo.view import rerun_available
+from softservo.view.threads import idle_priority_refused
 
 from .conftest import Emulator, assert_safe_end, quick_scene, run_argv
 
@@ -80,9 +80,8 @@ def test_reduced_model_chosen_and_every_period_budgeted(tmp_path):
     assert full["realtime"]["budget"]["model_age_periods"]["max"] == max(ages)
     if rerun_available():  # meshes at most 30 times a second of a paced run
         assert summary["recording"]["every"] == 2 and full["recording"]["every"] == 7
-        if hasattr(os, "SCHED_IDLE") and os.path.isdir("/proc/self/task"):
-            # Rerun's threads and the recorder's worker, below the loop while it ran
-            assert summary["recording"]["threads_at_idle_priority"] >= 2
+        if not idle_priority_refused():  # Rerun's threads, below the loop while it ran
+            assert summary["recording"]["threads_at_idle_priority"] >= 1
 
 
 def test_rate_without_a_robot_is_refused(tmp_path):

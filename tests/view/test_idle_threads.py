@@ -1,54 +1,78 @@
-"""A paced run's recording threads run at ``SCHED_IDLE`` until the run ends (Linux)."""
+"""During a paced run Rerun's threads run at ``SCHED_IDLE``, and go back for the write-out."""
 
 from __future__ import annotations
 
 import os
+import resource
 import threading
+import time
 
+import numpy as np
 import pytest
 
-from softservo.view.threads import native_threads, restore_normal, started_at_idle
+from softservo.view import threads as threads_module
+from softservo.view.threads import (
+    idle_priority_refused,
+    lower_to_idle,
+    native_threads,
+    restore_normal,
+    started_at_idle,
+)
 
 pytestmark = pytest.mark.skipif(
     not hasattr(os, "SCHED_IDLE") or not native_threads(), reason="Linux scheduling policies"
 )
 
 
-def test_threads_started_are_lowered_and_restored_and_others_left_alone():
+def test_threads_are_lowered_and_put_back_and_a_gone_one_is_skipped():
     stop = threading.Event()
-    others = native_threads()
-
-    def start() -> list[threading.Thread]:
-        threads = [threading.Thread(target=stop.wait) for _ in range(2)]
-        for thread in threads:
-            thread.start()
-        return threads
-
-    threads, lowered = started_at_idle(start)
+    thread = threading.Thread(target=stop.wait)
+    thread.start()
     try:
-        assert sorted(lowered) == sorted(t.native_id for t in threads)
-        assert all(os.sched_getscheduler(tid) == os.SCHED_IDLE for tid in lowered)
-        assert all(os.sched_getscheduler(tid) == os.SCHED_OTHER for tid in others)
-        assert restore_normal(lowered) == lowered
-        assert all(os.sched_getscheduler(tid) == os.SCHED_OTHER for tid in lowered)
+        tid = thread.native_id
+        assert tid is not None and lower_to_idle([tid]) == [tid]
+        assert os.sched_getscheduler(tid) == os.SCHED_IDLE
+        assert os.sched_getscheduler(threading.main_thread().native_id) == os.SCHED_OTHER
+        assert restore_normal([tid]) == [tid]
+        assert os.sched_getscheduler(tid) == os.SCHED_OTHER
     finally:
         stop.set()
-        for thread in threads:
-            thread.join()
+        thread.join()
+    for _ in range(100):  # the kernel's thread may outlive the join by a moment
+        if tid not in native_threads():
+            break
+        time.sleep(0.01)
+    assert restore_normal([tid]) == []  # it has ended
 
 
-def test_a_thread_gone_is_skipped():
-    thread = threading.Thread(target=lambda: None)
-    thread.start()
-    thread.join()
-    assert thread.native_id is not None
-    assert restore_normal([thread.native_id]) == []
+def test_python_threads_started_are_left_at_the_normal_policy():
+    stop = threading.Event()
+
+    def start() -> threading.Thread:
+        thread = threading.Thread(target=stop.wait)
+        thread.start()
+        return thread
+
+    thread, lowered = started_at_idle(start)
+    try:
+        assert lowered == [] and os.sched_getscheduler(thread.native_id) == os.SCHED_OTHER
+    finally:
+        stop.set()
+        thread.join()
 
 
-def test_a_paced_recorder_lowers_its_threads_until_the_run_ends(tmp_path):
+def test_without_the_right_to_put_them_back_none_is_lowered(monkeypatch):
+    monkeypatch.setattr(threads_module.os, "geteuid", lambda: 1000)
+    monkeypatch.setattr(resource, "getrlimit", lambda which: (0, 0))
+    assert "RLIMIT_NICE is 0" in idle_priority_refused()
+    monkeypatch.setattr(resource, "getrlimit", lambda which: (20, 20))
+    assert idle_priority_refused() == ""
+
+
+def test_a_paced_recorder_lowers_rerun_threads_until_the_run_ends(tmp_path):
     pytest.importorskip("rerun")
-    import numpy as np
-
+    if idle_priority_refused():
+        pytest.skip(idle_priority_refused())
     import softservo
     from softservo.view import open_recorder
 
@@ -59,8 +83,9 @@ def test_a_paced_recorder_lowers_its_threads_until_the_run_ends(tmp_path):
     scene = softservo.find_scene("diamond")
     recorder = open_recorder(None, tmp_path, scene, None, None, Still(), 4, rate_hz=240.0)
     lowered = list(recorder.idle_threads)
-    assert len(lowered) >= 2  # Rerun's threads and the recorder's worker
-    assert recorder.summary()["threads_at_idle_priority"] == len(lowered)
+    assert lowered and recorder.summary()["threads_at_idle_priority"] == len(lowered)
+    python = {t.native_id for t in threading.enumerate()}
+    assert not set(lowered) & python  # the recorder's own thread stays normal
     alive = [tid for tid in lowered if tid in native_threads()]
     assert all(os.sched_getscheduler(tid) == os.SCHED_IDLE for tid in alive)
     recorder.on_start()

@@ -13,6 +13,7 @@ namespace {
 
 void check(const TautAllocationProblem& p) {
   const Eigen::Index n = p.jacobian.cols();
+  require(n > 0, "the allocation needs at least one cable (the Jacobian has no column)");
   require(p.request.size() == p.jacobian.rows(), "request must have one entry per Jacobian row");
   require(p.lo.size() == n && p.hi.size() == n, "increment bounds must have one entry per cable");
   require(p.jacobian.allFinite() && p.request.allFinite(), "jacobian and request must be finite");

@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/QR>
 #include <algorithm>
+#include <cmath>
 #include <limits>
 
 namespace fem {
@@ -46,23 +47,19 @@ struct DualActiveSet {
   }
 
   // The most violated inactive row, or -1 when every row holds within the tolerance.
-  int most_violated(double tolerance, const std::vector<char>& is_active) const {
-    const VecX slack = normals.transpose() * y - rhs;
-    const double limit = -tolerance * std::max(1.0, y.norm());
+  int most_violated(const std::vector<char>& is_active, const VecX& slack,
+                    const VecX& allowed) const {
     int worst = -1;
-    double worst_distance = limit;
+    double worst_distance = 0.0;
     for (Eigen::Index j = 0; j < normals.cols(); ++j) {
-      if (is_active[j]) continue;
-      const double norm = normals.col(j).norm();
-      if (norm == 0.0) {
-        if (slack[j] < limit) return static_cast<int>(j);  // 0 >= b fails: infeasible below
-        continue;
-      }
-      const double distance = slack[j] / norm;
-      if (distance < worst_distance) worst_distance = distance, worst = static_cast<int>(j);
+      if (is_active[j] || slack[j] >= -allowed[j]) continue;
+      // the largest distance outside its row (in x: slack / |c_j|) goes in first
+      const double distance = slack[j] / std::max(column_norms[j], 1e-300);
+      if (worst < 0 || distance < worst_distance) worst_distance = distance, worst = int(j);
     }
     return worst;
   }
+  const VecX& column_norms;  // |c_j|
 };
 
 }  // namespace
@@ -70,18 +67,33 @@ struct DualActiveSet {
 QpSolution solve_dense_qp(ConstRef<MatX> G, ConstRef<VecX> a, ConstRef<MatX> C, ConstRef<VecX> b,
                           double tolerance) {
   QpSolution out;
-  const Eigen::LLT<MatX> llt(G);
+  // G / g and a / g have the same minimiser, g the largest diagonal entry: the factor and the
+  // normals L^-1 C stay O(|C|) however small or large G is (the multipliers scale by 1 / g).
+  const double g = G.rows() > 0 ? G.diagonal().maxCoeff() : 0.0;
+  if (!(g > 0.0) || !std::isfinite(g)) {
+    out.status = QpStatus::not_convex;
+    return out;
+  }
+  const Eigen::LLT<MatX> llt(G / g);
   if (llt.info() != Eigen::Success) {
     out.status = QpStatus::not_convex;
     return out;
   }
   const MatX normals = llt.matrixL().solve(C);
   const VecX rhs = b;
-  DualActiveSet s{normals, rhs, llt.matrixL().solve(a), {}, VecX(0)};
+  const VecX column_norms = C.colwise().norm().transpose();
+  DualActiveSet s{normals, rhs, llt.matrixL().solve(a / g), {}, VecX(0), column_norms};
   std::vector<char> is_active(static_cast<size_t>(C.cols()), 0);
   const int max_iterations = 10 * static_cast<int>(C.cols() + G.rows()) + 50;
-  VecX z, r;
-  for (int p; (p = s.most_violated(tolerance, is_active)) >= 0;) {
+  VecX z, r, x, slack, allowed;
+  // Row j holds when c_j^T x - b_j >= -tolerance x max(1, |b_j|, |c_j| |x|): relative to the
+  // sizes in the product, in x (in y a small G would shrink it: |L^-1 c_j| grows as G shrinks).
+  const auto residuals = [&](double factor) {
+    x = llt.matrixU().solve(s.y);  // x = L^-T y
+    slack = C.transpose() * x - b;
+    allowed = (factor * tolerance) * b.cwiseAbs().cwiseMax(column_norms * x.norm()).cwiseMax(1.0);
+  };
+  for (int p; residuals(1.0), (p = s.most_violated(is_active, slack, allowed)) >= 0;) {
     double u_p = 0.0;  // row p's multiplier as it enters
     for (bool added = false; !added;) {
       if (++out.iterations > max_iterations) {
@@ -105,7 +117,7 @@ QpSolution solve_dense_qp(ConstRef<MatX> G, ConstRef<VecX> a, ConstRef<MatX> C, 
         return out;
       }
       if (!in_span) s.y += t * z;
-      s.u -= t * r;
+      s.u = (s.u - t * r).cwiseMax(0.0);  // rounding must not leave a multiplier below 0
       u_p += t;
       if (t == t_full) {
         s.active.push_back(p);
@@ -113,15 +125,22 @@ QpSolution solve_dense_qp(ConstRef<MatX> G, ConstRef<VecX> a, ConstRef<MatX> C, 
         s.u[s.u.size() - 1] = u_p;
         is_active[static_cast<size_t>(p)] = 1;
         added = true;
-      } else {
+      } else {  // row k's multiplier reached 0: it leaves
         is_active[static_cast<size_t>(s.active[static_cast<size_t>(k)])] = 0;
         s.drop(k);
       }
     }
   }
-  out.x = llt.matrixU().solve(s.y);
+  // Every row holds at x within a thousand times the tolerance, active ones included (a
+  // safety net for rounding on nearly dependent rows).
+  residuals(1e3);
+  if (((slack + allowed).array() < 0.0).any()) {
+    out.status = QpStatus::iteration_limit;
+    return out;
+  }
+  out.x = x;
   out.active = s.active;
-  out.multipliers = s.u;
+  out.multipliers = s.u * g;
   return out;
 }
 

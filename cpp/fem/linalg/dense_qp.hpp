@@ -24,8 +24,10 @@ struct QpSolution {
 };
 
 // Minimises 1/2 x^T G x - a^T x subject to C^T x >= b (C: n x m, one column per row), G
-// symmetric positive definite (its lower triangle is read). A row counts as violated when it
-// misses b by more than `tolerance` times max(1, |x|) in the metric of G.
+// symmetric positive definite (its lower triangle is read). Row j counts as violated when
+// c_j^T x - b_j < -tolerance x max(1, |b_j|, |c_j| |x|). A solution whose rows do not hold
+// within a thousand times that (rounding on nearly dependent rows) is reported as
+// `iteration_limit`, for the caller to try another solver.
 QpSolution solve_dense_qp(ConstRef<MatX> G, ConstRef<VecX> a, ConstRef<MatX> C, ConstRef<VecX> b,
                           double tolerance = 1e-12);
 

@@ -178,10 +178,12 @@ class ConstrainedAllocation:
 
     See the module docstring for the problem (docs/control.md, "Allocation"). Set up and
     solved in scaled variables by Goldfarb and Idnani's dual active-set method in the C++ core
-    (`softservo._fem.allocate_taut`; about 10 µs for 8 cables, where NumPy's set-up and
-    quadprog take 90-150); a problem it finds infeasible is handed to quadprog, set up with
-    NumPy, and only then called infeasible, diagnosed with a small LP that names the cable
-    whose constraint cannot be met.
+    (`softservo._fem.allocate_taut`; on the Trunk's 8 cables 23.5 µs a call back to back,
+    9.9 of them in C++, and 48 alternated with other solvers, where NumPy's set-up and
+    quadprog took 165: docs/benchmarks.md); a
+    problem it finds infeasible is handed to quadprog, set up with NumPy, and only then
+    called infeasible, diagnosed with a small LP that names the cable whose constraint
+    cannot be met.
 
     Parameters
     ----------
@@ -242,6 +244,8 @@ class ConstrainedAllocation:
         # raises the named infeasibility).
         j = _checks.matrix("jacobian", jacobian)
         n_e, n = j.shape
+        if n == 0:
+            raise ValueError("jacobian has no column: the allocation needs at least one cable")
         v = _checks.vector("request", request, n_e)
         delta = _checks.vector("state.displacement", state.displacement, n)
         lower, upper, rate = self._bounds(n)
@@ -273,9 +277,14 @@ class ConstrainedAllocation:
         The core checks sizes and finiteness itself; whatever it refuses goes the checked
         path, whose messages name the argument (its checks cost more than the core's solve).
         """
-        j = np.asarray(jacobian, dtype=np.float64)
-        delta = np.asarray(state.displacement, dtype=np.float64)
-        if j.ndim != 2 or delta.shape != (j.shape[1],):
+        try:
+            j = np.asarray(jacobian, dtype=np.float64)
+            delta = np.asarray(state.displacement, dtype=np.float64)
+        except (ValueError, TypeError):
+            return None
+        if j.ndim != 2 or j.shape[1] == 0 or delta.shape != (j.shape[1],):
+            return None
+        if not np.isfinite(delta).all():  # an infinite one could leave its cable unbounded
             return None
         lower, upper, rate = self._bounds(j.shape[1])
         lo = np.maximum(lower - delta, -rate)
@@ -300,7 +309,8 @@ class ConstrainedAllocation:
             increment=dx,
             residual=residual,
             active=names.active_labels(rows, self.limits),
-            predicted_tension=predicted,
+            # without tension rows the core predicts none; the state may still allow it
+            predicted_tension=_predicted_tension(state, dx) if predicted is None else predicted,
             seconds=time.perf_counter() - t0,
         )
 
@@ -332,7 +342,10 @@ class ConstrainedAllocation:
         c, b = rows.matrix, rows.rhs
         relaxed: tuple[str, ...] = ()
         try:
-            x, _, _, _, _, iact = quadprog.solve_qp(g, a, c, b, 0)
+            if c.shape[1] == 0:  # no row at all (quadprog needs one): least squares
+                x, iact = np.linalg.solve(g, a), np.zeros(0, dtype=int)
+            else:
+                x, _, _, _, _, iact = quadprog.solve_qp(g, a, c, b, 0)
         except ValueError as exc:
             if "inconsistent" not in str(exc) or taut is None:
                 raise

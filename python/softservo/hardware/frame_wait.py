@@ -12,6 +12,7 @@ newest frame it has (a period older); the step line logs the limit of every read
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
@@ -60,6 +61,8 @@ class FrameWaitLimit:
         Over the first `REFRESH` periods the limit is updated at each: the run's first
         periods are its slowest (caches cold, the first solves far from the last).
         """
+        if not math.isfinite(rest_s):  # a clock that failed: nothing to learn from
+            return
         self._rest.append(float(rest_s))
         self._since_update += 1
         if self._since_update >= REFRESH or len(self._rest) < REFRESH:

@@ -27,7 +27,7 @@ from softservo.view.options import (
     viewer_url,
 )
 from softservo.view.recorder import NullRecorder, RunRecorder
-from softservo.view.threads import started_at_idle
+from softservo.view.threads import idle_priority_refused, started_at_idle
 
 #: Most points of the desired path drawn (a longer path is sampled evenly).
 MAX_PATH_POINTS = 20_000
@@ -65,8 +65,8 @@ def open_recorder(
         The run's steps (the path is drawn over them).
     rate_hz : float, optional
         A paced run's rate: without ``options.every``, meshes at most
-        `PACED_MESH_FRAMES_HZ` times a second (`paced_mesh_interval`), and the recording's
-        threads at idle priority (`softservo.view.threads`).
+        `PACED_MESH_FRAMES_HZ` times a second (`paced_mesh_interval`), and Rerun's threads
+        at idle priority (`softservo.view.threads`).
     """
     options = options or ViewOptions()
     if not options.record and options.live is None:
@@ -88,10 +88,12 @@ def open_recorder(
 
         if rate_hz is None:
             return start()
-        # a paced run: the recording's threads run on the time the loop leaves
+        # a paced run: Rerun's threads run on the time the loop leaves
         recorder, lowered = started_at_idle(start)
         recorder.idle_threads = lowered
-        recorder.description["threads_at_idle_priority"] = len(recorder.idle_threads)
+        recorder.description["threads_at_idle_priority"] = len(lowered)
+        if refused := idle_priority_refused():
+            recorder.description["idle_priority_note"] = refused
         return recorder
     except Exception as exc:  # the recording is an aid: without it the run still goes
         return NullRecorder(f"no recording: {type(exc).__name__}: {exc}")

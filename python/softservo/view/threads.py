@@ -1,17 +1,24 @@
-"""The recording's threads below the control loop's: Linux's ``SCHED_IDLE`` policy.
+"""Rerun's threads below the control loop's during a paced run: Linux's ``SCHED_IDLE``.
 
-A paced run's recorder (its Python worker and Rerun's own threads: batcher, encoder, file
-writer) shares the loop's cores. Under the default policy a recording thread that is running
-when the loop's period starts keeps the core for up to a scheduler slice (milliseconds)
-before the woken loop gets it. At ``SCHED_IDLE`` a thread runs only on time the others leave,
-and a waking loop thread preempts it at once. Any process may lower its own threads so
-(no privilege), and the threads keep all the idle time of the period: the recording is not
-slower where the loop leaves room. Elsewhere than Linux this does nothing.
+A paced run's recording shares the loop's cores: Rerun's SDK compresses, batches and writes
+from its own native threads. Under the default policy one of them running when the loop's
+period starts keeps the core for up to a scheduler slice (milliseconds) before the woken
+loop gets it; at ``SCHED_IDLE`` it runs only on time the others leave, and a waking loop
+thread preempts it at once. The recorder's Python thread is left at the normal policy: it
+holds the interpreter's lock between its calls, and starved by another process at idle
+priority it would hold the loop up (its jobs wait for the period's idle time anyway).
+
+Lowering is always allowed, raising back is not: Linux needs ``CAP_SYS_NICE`` or an
+``RLIMIT_NICE`` of at least 20 to put a thread back to ``SCHED_OTHER``. Threads are lowered
+only where they can be put back for the end of the run (the recording is written out at the
+normal priority, so that a busy machine does not starve it); `idle_priority_refused` says
+why not otherwise. Elsewhere than Linux nothing is done.
 """
 
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import TypeVar
@@ -19,6 +26,8 @@ from typing import TypeVar
 T = TypeVar("T")
 
 _TASKS = Path("/proc/self/task")
+#: An RLIMIT_NICE that lets a thread at nice 0 leave SCHED_IDLE (Linux: 20 - rlim_cur <= nice).
+_RESTORE_RLIMIT_NICE = 20
 
 
 def native_threads() -> set[int]:
@@ -29,18 +38,32 @@ def native_threads() -> set[int]:
         return set()
 
 
+def idle_priority_refused() -> str:
+    """Why threads are not lowered here ("" when they are)."""
+    if not hasattr(os, "SCHED_IDLE") or not native_threads():
+        return "no SCHED_IDLE here (not Linux)"
+    if os.geteuid() == 0:
+        return ""
+    import resource
+
+    soft = resource.getrlimit(resource.RLIMIT_NICE)[0]
+    if soft == resource.RLIM_INFINITY or soft >= _RESTORE_RLIMIT_NICE:
+        return ""
+    return (
+        f"RLIMIT_NICE is {soft}: threads lowered to SCHED_IDLE could not be put back for the "
+        f"recording's write-out (needs {_RESTORE_RLIMIT_NICE}, or root)"
+    )
+
+
 def lower_to_idle(threads: Iterable[int]) -> list[int]:
     """Set ``SCHED_IDLE`` on the given threads of this process; return those that took it."""
     return _set_policy(threads, getattr(os, "SCHED_IDLE", None))
 
 
 def restore_normal(threads: Iterable[int]) -> list[int]:
-    """Put the given threads back to the normal policy (``SCHED_OTHER``).
-
-    At the run's end, before the recording is written out: on a machine busy with other
-    work an idle-priority thread would hardly run, and the run waits for it there.
-    """
-    return _set_policy(threads, getattr(os, "SCHED_OTHER", None))
+    """Put those of the given threads that still run back to the normal policy."""
+    alive = native_threads()
+    return _set_policy((t for t in threads if t in alive), getattr(os, "SCHED_OTHER", None))
 
 
 def _set_policy(threads: Iterable[int], policy: int | None) -> list[int]:
@@ -57,25 +80,21 @@ def _set_policy(threads: Iterable[int], policy: int | None) -> list[int]:
 
 
 def started_at_idle(start: Callable[[], T]) -> tuple[T, list[int]]:
-    """Call ``start`` and lower every thread it started to ``SCHED_IDLE``.
+    """Call ``start``; lower the native threads it started (not Python's) to ``SCHED_IDLE``.
 
-    Returns what ``start`` returned and the threads lowered.
+    Returns what ``start`` returned and the threads lowered (none where
+    `idle_priority_refused` says why).
 
     Examples
     --------
     >>> import threading
-    >>> stop = threading.Event()
-    >>> def start():
-    ...     thread = threading.Thread(target=stop.wait)
-    ...     thread.start()
-    ...     return thread
-    >>> thread, lowered = started_at_idle(start)
-    >>> len(lowered) == (1 if hasattr(os, "SCHED_IDLE") and native_threads() else 0)
-    True
-    >>> restore_normal(lowered) == lowered
-    True
-    >>> stop.set(); thread.join()
+    >>> started, lowered = started_at_idle(lambda: threading.Thread(target=len, args=[()]))
+    >>> lowered  # a Python thread (not even started) is never lowered
+    []
     """
     before = native_threads()
     started = start()
-    return started, lower_to_idle(native_threads() - before)
+    if idle_priority_refused():
+        return started, []
+    python = {t.native_id for t in threading.enumerate()}
+    return started, lower_to_idle(native_threads() - before - python)
