@@ -80,8 +80,8 @@ def test_reduced_model_chosen_and_every_period_budgeted(tmp_path):
     assert full["realtime"]["budget"]["model_age_periods"]["max"] == max(ages)
     if rerun_available():  # meshes at most 30 times a second of a paced run
         assert summary["recording"]["every"] == 2 and full["recording"]["every"] == 7
-        if not idle_priority_refused():  # Rerun's threads, below the loop while it ran
-            assert summary["recording"]["threads_at_idle_priority"] >= 1
+        if not idle_priority_refused():  # the recording's threads, below the loop's
+            assert summary["recording"]["threads_at_idle_priority"] >= 2
 
 
 def test_rate_without_a_robot_is_refused(tmp_path):

@@ -1,4 +1,4 @@
-"""During a paced run Rerun's threads run at ``SCHED_IDLE``, and go back for the write-out."""
+"""A paced run's recording threads run at ``SCHED_IDLE``, and go back for the write-out."""
 
 from __future__ import annotations
 
@@ -45,8 +45,11 @@ def test_threads_are_lowered_and_put_back_and_a_gone_one_is_skipped():
     assert restore_normal([tid]) == []  # it has ended
 
 
-def test_python_threads_started_are_left_at_the_normal_policy():
+def test_only_the_threads_started_are_lowered():
+    if idle_priority_refused():
+        pytest.skip(idle_priority_refused())
     stop = threading.Event()
+    others = native_threads()
 
     def start() -> threading.Thread:
         thread = threading.Thread(target=stop.wait)
@@ -55,8 +58,11 @@ def test_python_threads_started_are_left_at_the_normal_policy():
 
     thread, lowered = started_at_idle(start)
     try:
-        assert lowered == [] and os.sched_getscheduler(thread.native_id) == os.SCHED_OTHER
+        assert lowered == [thread.native_id]
+        assert os.sched_getscheduler(thread.native_id) == os.SCHED_IDLE
+        assert all(os.sched_getscheduler(t) == os.SCHED_OTHER for t in others & native_threads())
     finally:
+        restore_normal(lowered)
         stop.set()
         thread.join()
 
@@ -84,8 +90,7 @@ def test_a_paced_recorder_lowers_rerun_threads_until_the_run_ends(tmp_path):
     recorder = open_recorder(None, tmp_path, scene, None, None, Still(), 4, rate_hz=240.0)
     lowered = list(recorder.idle_threads)
     assert lowered and recorder.summary()["threads_at_idle_priority"] == len(lowered)
-    python = {t.native_id for t in threading.enumerate()}
-    assert not set(lowered) & python  # the recorder's own thread stays normal
+    assert recorder.worker._thread.native_id in lowered  # the recorder's own thread too
     alive = [tid for tid in lowered if tid in native_threads()]
     assert all(os.sched_getscheduler(tid) == os.SCHED_IDLE for tid in alive)
     recorder.on_start()

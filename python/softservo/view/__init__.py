@@ -65,8 +65,8 @@ def open_recorder(
         The run's steps (the path is drawn over them).
     rate_hz : float, optional
         A paced run's rate: without ``options.every``, meshes at most
-        `PACED_MESH_FRAMES_HZ` times a second (`paced_mesh_interval`), and Rerun's threads
-        at idle priority (`softservo.view.threads`).
+        `PACED_MESH_FRAMES_HZ` times a second (`paced_mesh_interval`), and the recording's
+        threads at idle priority (`softservo.view.threads`).
     """
     options = options or ViewOptions()
     if not options.record and options.live is None:
@@ -88,7 +88,7 @@ def open_recorder(
 
         if rate_hz is None:
             return start()
-        # a paced run: Rerun's threads run on the time the loop leaves
+        # a paced run: the recording's threads run on the time the loop leaves
         recorder, lowered = started_at_idle(start)
         recorder.idle_threads = lowered
         recorder.description["threads_at_idle_priority"] = len(lowered)

@@ -1,12 +1,14 @@
-"""Rerun's threads below the control loop's during a paced run: Linux's ``SCHED_IDLE``.
+"""A paced run's recording threads below the control loop's: Linux's ``SCHED_IDLE``.
 
-A paced run's recording shares the loop's cores: Rerun's SDK compresses, batches and writes
-from its own native threads. Under the default policy one of them running when the loop's
-period starts keeps the core for up to a scheduler slice (milliseconds) before the woken
-loop gets it; at ``SCHED_IDLE`` it runs only on time the others leave, and a waking loop
-thread preempts it at once. The recorder's Python thread is left at the normal policy: it
-holds the interpreter's lock between its calls, and starved by another process at idle
-priority it would hold the loop up (its jobs wait for the period's idle time anyway).
+A paced run's recording shares the loop's cores: its Python thread encodes, Rerun's native
+threads compress, batch and write. Under the default policy one of them running when the
+loop's period starts keeps the core for up to a scheduler slice (milliseconds), and the
+woken loop's work (its model step, which runs without the interpreter's lock) shares the
+core with it; at ``SCHED_IDLE`` it runs only on time the others leave, and a waking loop
+thread preempts it at once. The cost: the recorder's Python thread holds the interpreter's
+lock between its calls, so where another busy process shares its core (a loop pinned beside
+a CPU hog) the loop may wait for a starved recorder; on a core of its own (or any free one:
+the kernel moves a runnable thread to an idle core) it does not.
 
 Lowering is always allowed, raising back is not: Linux needs ``CAP_SYS_NICE`` or an
 ``RLIMIT_NICE`` of at least 20 to put a thread back to ``SCHED_OTHER``. Threads are lowered
@@ -18,7 +20,6 @@ why not otherwise. Elsewhere than Linux nothing is done.
 from __future__ import annotations
 
 import os
-import threading
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import TypeVar
@@ -80,7 +81,7 @@ def _set_policy(threads: Iterable[int], policy: int | None) -> list[int]:
 
 
 def started_at_idle(start: Callable[[], T]) -> tuple[T, list[int]]:
-    """Call ``start``; lower the native threads it started (not Python's) to ``SCHED_IDLE``.
+    """Call ``start`` and lower every thread it started to ``SCHED_IDLE``.
 
     Returns what ``start`` returned and the threads lowered (none where
     `idle_priority_refused` says why).
@@ -88,13 +89,20 @@ def started_at_idle(start: Callable[[], T]) -> tuple[T, list[int]]:
     Examples
     --------
     >>> import threading
-    >>> started, lowered = started_at_idle(lambda: threading.Thread(target=len, args=[()]))
-    >>> lowered  # a Python thread (not even started) is never lowered
-    []
+    >>> stop = threading.Event()
+    >>> def start():
+    ...     thread = threading.Thread(target=stop.wait)
+    ...     thread.start()
+    ...     return thread
+    >>> thread, lowered = started_at_idle(start)
+    >>> lowered == ([thread.native_id] if not idle_priority_refused() else [])
+    True
+    >>> restore_normal(lowered) == lowered
+    True
+    >>> stop.set(); thread.join()
     """
     before = native_threads()
     started = start()
     if idle_priority_refused():
         return started, []
-    python = {t.native_id for t in threading.enumerate()}
-    return started, lower_to_idle(native_threads() - before - python)
+    return started, lower_to_idle(native_threads() - before)
