@@ -143,15 +143,6 @@ def sample_options(
             options.faces,
         )
     return sample_workspace(robot, points, progress, getattr(options, "max_tension", None))
-    points = workspace_commands(
-        robot.max_displacement,
-        options.samples,
-        seed,
-        robot.cable_names,
-        options.corners,
-        options.faces,
-    )
-    return sample_workspace(robot, points, progress, getattr(options, "max_tension", None))
 
 
 def sampled_snapshots(
