@@ -40,6 +40,8 @@ RCOND = 1e-6
 #: The solvers of `ConstrainedAllocation`: the core's (set-up and solve in C++) or quadprog's.
 SOLVERS = ("core", "quadprog")
 _SOLVED = 0  # `softservo._fem.allocate_taut`'s status of a solved problem
+#: λ (N), Waa (m/N) and λ_min (N), checked: what the tension rows are made of.
+_Tension = tuple[np.ndarray, np.ndarray, float]
 
 
 def pseudo_inverse(jacobian: np.ndarray, rcond: float = RCOND) -> np.ndarray:
@@ -248,9 +250,7 @@ class ConstrainedAllocation:
             raise ValueError("jacobian has no column: the allocation needs at least one cable")
         v = _checks.vector("request", request, n_e)
         delta = _checks.vector("state.displacement", state.displacement, n)
-        lower, upper, rate = self._bounds(n)
-        lo = np.maximum(lower - delta, -rate)
-        hi = np.minimum(upper - delta, rate)
+        lower, upper, rate, lo, hi = self._increment_bounds(delta)
         for bad in np.flatnonzero(lo > hi):
             k = int(bad)
             raise InfeasibleAllocationError(
@@ -286,9 +286,7 @@ class ConstrainedAllocation:
             return None
         if not np.isfinite(delta).all():  # an infinite one could leave its cable unbounded
             return None
-        lower, upper, rate = self._bounds(j.shape[1])
-        lo = np.maximum(lower - delta, -rate)
-        hi = np.minimum(upper - delta, rate)
+        lower, upper, _, lo, hi = self._increment_bounds(delta)
         min_tension = self.limits.min_tension
         taut = min_tension is not None
         given = state.tension is not None and state.actuator_compliance is not None
@@ -320,7 +318,7 @@ class ConstrainedAllocation:
         v: np.ndarray,
         lo: np.ndarray,
         hi: np.ndarray,
-        tension: tuple[np.ndarray, np.ndarray] | None,
+        tension: _Tension | None,
         names: _RowNames,
     ) -> tuple[np.ndarray, tuple[str, ...], tuple[str, ...], np.ndarray | None]:
         """The QP set up with NumPy and solved by quadprog: increment, active, relaxed, λ."""
@@ -366,11 +364,15 @@ class ConstrainedAllocation:
             self._bounds_cache[n] = self.limits.bounds(n)
         return self._bounds_cache[n]
 
-    def _tension_state(
-        self, state: ActuatorLoadState, n: int
-    ) -> tuple[np.ndarray, np.ndarray] | None:
-        """λ and Waa checked, or None when tautness is not constrained."""
-        if self.limits.min_tension is None:
+    def _increment_bounds(self, delta: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(lower, upper, rate, lo, hi): the limits, and the increment's bounds from δ."""
+        lower, upper, rate = self._bounds(len(delta))
+        return lower, upper, rate, np.maximum(lower - delta, -rate), np.minimum(upper - delta, rate)
+
+    def _tension_state(self, state: ActuatorLoadState, n: int) -> _Tension | None:
+        """λ, Waa and λ_min checked, or None when tautness is not constrained."""
+        min_tension = self.limits.min_tension
+        if min_tension is None:
             return None
         if state.tension is None or state.actuator_compliance is None:
             raise ValueError(
@@ -379,20 +381,17 @@ class ConstrainedAllocation:
             )
         lam = _checks.vector("state.tension", state.tension, n)
         waa = _checks.matrix("state.actuator_compliance", state.actuator_compliance, (n, n))
-        return lam, waa
+        return lam, waa, _checks.non_negative("min_tension", min_tension)
 
-    def _min_tension(self, tension: tuple[np.ndarray, np.ndarray] | None) -> float:
-        if tension is None or self.limits.min_tension is None:
-            return 0.0
-        return _checks.non_negative("min_tension", self.limits.min_tension)
-
-    def _tension_rows(self, lam: np.ndarray, waa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _tension_rows(
+        self, lam: np.ndarray, waa: np.ndarray, min_tension: float
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Waa⁻¹ and λ_min − λ: the tension rows' matrix and right-hand side."""
         try:
             stiff = np.linalg.solve(waa, np.eye(len(lam)))
         except np.linalg.LinAlgError:
             raise ValueError("state.actuator_compliance (Waa) is singular") from None
-        return stiff, self._min_tension((lam, waa)) - lam
+        return stiff, min_tension - lam
 
     def _diagnose(self, stiff: np.ndarray, need: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> str:
         """Name the cable whose tautness fails worst at the best compromise (an LP)."""
